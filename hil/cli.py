@@ -136,6 +136,12 @@ def _scenario(ref: str):
 
 def _print_summary(summary: dict) -> None:
     for key, value in summary.items():
+        if key == "criteria":
+            for result in value:
+                print(f"  {'criterion':22s} {result['message']}")
+            continue
+        if key == "criteria_not_evaluated" and not value:
+            continue
         if isinstance(value, float):
             value = f"{value:.3f}"
         print(f"  {key:22s} {value}")
@@ -208,6 +214,19 @@ def _daemon(args: argparse.Namespace) -> int:
     code = _run_and_report(bench, scenario, scenario_dir, out, stop, then_idle=scenario is None or
                            args.then == "idle", status=status)
     return EXIT_OK if stop.is_set() and code != EXIT_BAD_INPUT else code
+
+
+def _report(args: argparse.Namespace) -> int:
+    from hil.io.report import ReportError, write_report
+
+    try:
+        written = write_report([Path(d) for d in args.runs], Path(args.out), args.title)
+    except ReportError as e:
+        print(f"hil-bench report: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    for path in written:
+        print(path)
+    return EXIT_OK
 
 
 def _bcu(args: argparse.Namespace) -> int:
@@ -316,6 +335,18 @@ def build_parser() -> argparse.ArgumentParser:
     daemon.add_argument("--bcu", choices=("embedded", "spawn", "external"), help="override the config's BCU mode")
     daemon.add_argument("--out", help="record directory (default: runs/<scenario or daemon>-<date>-<time>)")
     daemon.set_defaults(func=_daemon)
+
+    report = sub.add_parser(
+        "report", help="plot runs like the paper's Fig. 12/13 and summarise them in Markdown",
+        description="Write fig_<scenario>.png (target and actual speed, motor torque, SOC, front and rear "
+                    "pressure, CVT ratio against time, the runs overlaid, e.g. algorithm I against II) and "
+                    "report.md (a table of the runs' energies, SOC, fuel, tracking and criteria) for run "
+                    "records of the same schedule.")
+    report.add_argument("runs", nargs="+", metavar="RUN_DIR", help="run record directories (hil-bench run --out)")
+    report.add_argument("--out", default="report", help="directory for the figure and report.md "
+                                                        "(default: %(default)s)")
+    report.add_argument("--title", help="figure and report title (default: from the scenario)")
+    report.set_defaults(func=_report)
     return ap
 
 

@@ -97,21 +97,56 @@ class BenchConfig:
                 "embedded needs bus: null (its own in-process bus); spawn and external need a bus")
 
 
+TRACE_FORMATS = ("csv", "candump", "asc", "blf", "mf4")
+
+
+@dataclass(frozen=True)
+class ReplayConfig:
+    replay: str = param("pedal trace that replaces the driver's brake (and accelerator, when it has one): "
+                        "CSV, candump .log, Vector .asc/.blf or .mf4; relative to the scenario file")
+    format: str | None = param(f"one of {', '.join(TRACE_FORMATS)} (null: from the file)", default=None,
+                               optional=True)
+    dbc: str | None = param("DBC that decodes a CAN log's pressure (null: the project's)", default=None,
+                            optional=True)
+    signal: str | None = param("the pressure signal in a CAN log, SIGNAL or MESSAGE.SIGNAL (null: "
+                               "BENCH_Sensor.MasterCylPressure)", default=None, optional=True)
+    start_s: float | None = param("replay from this trace time (null: the first sample)", ge=0, default=None,
+                                  optional=True)
+    end_s: float | None = param("replay up to this trace time (null: the last sample)", gt=0, default=None,
+                                optional=True)
+    resample: str = param("onto the plant rate: zoh (zero-order hold) or linear", default="zoh", optional=True)
+    max_gap_s: float = param("a longer gap between two samples is an error", gt=0, default=0.5, optional=True)
+
+    def __post_init__(self) -> None:
+        require(self.format in (None, *TRACE_FORMATS), "format",
+                f"must be one of {', '.join(TRACE_FORMATS)} or null, got {self.format!r}")
+        require(self.resample in ("zoh", "linear"), "resample", f"must be zoh or linear, got {self.resample!r}")
+        require(self.start_s is None or self.end_s is None or self.start_s < self.end_s, "end_s",
+                "must be after start_s")
+
+
 @dataclass(frozen=True)
 class ScenarioConfig:
     name: str = param("scenario name, used in the record")
     description: str = param("what the scenario shows")
-    schedule: str = param("builtin schedule (udds, hwfet, us06, wltc3b, nedc, paper) or a CSV path relative "
-                          "to the scenario file")
+    schedule: str | None = param("builtin schedule (udds, hwfet, us06, wltc3b, nedc, paper) or a CSV path "
+                                 "relative to the scenario file (null: a replayed trace's target speed, if any)")
     vehicle: str | None = param("vehicle parameter set (null: the bench config's)")
     algorithm: str | None = param("BCU algorithm for this scenario (null: the bench config's)")
     soc_initial_pct: float | None = param("battery SOC at the start (null: the vehicle's)", ge=0, le=100)
     duration_s: float | None = param("how long to run (null: the whole schedule)", gt=0)
     grade_pct: float = param("road grade", ge=-30, le=30)
     max_speed_error_kmh: float = param("the run fails when the speed error exceeds this", gt=0)
+    driver: ReplayConfig | None = param("replay a logged pedal trace instead of the driver model's pedals "
+                                        "(null: the driver model)", default=None, optional=True)
+    # parsed by hil.criteria against the recorded signals and summary keys (config_files.load_scenario)
+    criteria: tuple[Any, ...] = param("named checks evaluated after the run (see hil/criteria.py)", default=(),
+                                      optional=True)
 
     def __post_init__(self) -> None:
         require(self.algorithm in (None, "I", "II"), "algorithm", f"must be I, II or null, got {self.algorithm!r}")
+        require(self.schedule is not None or self.driver is not None, "schedule",
+                "null needs a driver.replay trace (there is nothing else to drive the car)")
 
 
 def scenario_from_mapping(data: object, where: str) -> ScenarioConfig:

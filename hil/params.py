@@ -27,11 +27,16 @@ _NO_DEFAULT: Any = dataclasses.MISSING
 
 
 def param(doc: str, *, gt: float | None = None, ge: float | None = None,
-          lt: float | None = None, le: float | None = None, default: Any = _NO_DEFAULT) -> Any:
+          lt: float | None = None, le: float | None = None, default: Any = _NO_DEFAULT,
+          optional: bool = False) -> Any:
     """A dataclass field with its meaning and physical bounds (applied element-wise to tables).
     Records loaded from files have no defaults (every value is in the file); a default is for records
-    built in code, which check_fields() then holds to the same bounds."""
-    return dataclasses.field(default=default, metadata={"doc": doc, "gt": gt, "ge": ge, "lt": lt, "le": le})
+    built in code, which check_fields() then holds to the same bounds. optional=True: a file may leave
+    the key out and get the default (for features a file opts into, like a scenario's pedal trace)."""
+    if optional and default is _NO_DEFAULT:
+        raise TypeError("an optional parameter needs a default")
+    return dataclasses.field(default=default, metadata={"doc": doc, "gt": gt, "ge": ge, "lt": lt, "le": le,
+                                                        "optional": optional})
 
 
 def check_fields(record: object) -> None:
@@ -125,6 +130,8 @@ def from_mapping(cls: type[T], data: object, where: str, prefix: str = "") -> T:
     values = {}
     for name, f in fields.items():
         if name not in data:
+            if f.metadata.get("optional"):
+                continue
             fail(dotted(name), f"missing key ({f.metadata.get('doc', 'required')})")
         try:
             values[name] = _convert(data[name], hints[name], dotted(name), f.metadata, where)

@@ -127,16 +127,22 @@ class BcuNode:
         finally:
             self.port.stop_cyclic()
 
+    def lockstep_cycle(self, cycle: int, cycle_s: float = 0.01, wait_s: float = 0.0) -> bool:
+        """Answer one bench cycle: take its frames up to BENCH_Sensor (waiting up to wait_s), reply
+        with BCU_BrakeCmd (and BCU_Status every STATUS_EVERY cycles). Supervision runs on the bench's
+        cycle count, so a lockstep run is independent of wall time. False: no sensor frame came."""
+        now = cycle * cycle_s
+        got = self.port.receive(now, timeout_s=wait_s, until="BENCH_Sensor")
+        if not any(d.name == "BENCH_Sensor" for d in got):
+            return False
+        self.port.send("BCU_BrakeCmd", self.command_values(self.decide(now)))
+        if cycle % STATUS_EVERY == 0:
+            self.port.send("BCU_Status", self.status_values())
+        return True
+
     def run_lockstep(self, stop: threading.Event, cycle_s: float = 0.01, wait_s: float = 0.5) -> None:
-        """Answer each bench cycle at once: wait for its BENCH_Sensor frame, reply with BCU_BrakeCmd.
-        Supervision runs on the bench's cycle count, so a lockstep run is independent of wall time."""
+        """Answer each bench cycle at once, until stop (the bench idle or gone: nothing to answer)."""
         cycle = 0
         while not stop.is_set():
-            got = self.port.receive(cycle * cycle_s, timeout_s=wait_s, until="BENCH_Sensor")
-            if not any(d.name == "BENCH_Sensor" for d in got):
-                continue  # the bench is idle or gone: nothing to answer
-            cmd = self.decide(cycle * cycle_s)
-            self.port.send("BCU_BrakeCmd", self.command_values(cmd))
-            if cycle % STATUS_EVERY == 0:
-                self.port.send("BCU_Status", self.status_values())
-            cycle += 1
+            if self.lockstep_cycle(cycle, cycle_s, wait_s):
+                cycle += 1

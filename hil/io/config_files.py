@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import re
 from pathlib import Path
@@ -73,4 +74,13 @@ def load_bench(path: str | os.PathLike[str]) -> BenchConfig:
 
 
 def load_scenario(path: str | os.PathLike[str]) -> ScenarioConfig:
-    return scenario_from_mapping(read_yaml(path), str(path))
+    """A scenario file; its criteria are checked against the recorded signals and summary keys here,
+    so a misspelt signal fails before the run, not after it."""
+    from hil.criteria import parse_criteria
+    from hil.runtime.bench import COLUMNS
+    from hil.runtime.session import SUMMARY_KEYS
+
+    data = read_yaml(path)
+    criteria = data.pop("criteria", None) if isinstance(data, dict) else None
+    scenario = scenario_from_mapping(data, str(path))
+    return dataclasses.replace(scenario, criteria=parse_criteria(criteria, str(path), COLUMNS, SUMMARY_KEYS))

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import can
+import numpy as np
 import yaml
 
 log = logging.getLogger("hil.record")
@@ -21,6 +22,7 @@ SUMMARY_JSON = "summary.json"
 CONFIG_YAML = "config.yaml"
 TIMING_JSON = "timing.json"
 CAN_LOG = {"blf": "can.blf", "log": "can.log"}
+BATCH = 64  # items handed to the writer at a time: a list append per item instead of a locked queue put
 _STOP = object()
 
 
@@ -32,7 +34,8 @@ class RunRecorder:
     """Writes <out>.partial/ while the run goes, renamed to <out>/ by finish(); a crashed run leaves
     only the .partial directory, never a record that looks complete.
 
-    row() and can() never block: when the queue is full the item is dropped and counted.
+    row() and can() never block: items go to the writer in batches of BATCH; when its queue is full
+    the batch is dropped and its items counted.
     """
 
     def __init__(self, out_dir: str | os.PathLike[str], columns: Sequence[str], can_log: str = "blf",
@@ -51,7 +54,9 @@ class RunRecorder:
         self.dropped = 0
         self.rows = 0
         self.frames = 0
-        self._queue: queue.Queue = queue.Queue(maxsize=queue_size)
+        self._queue: queue.Queue = queue.Queue(maxsize=max(1, queue_size // BATCH))
+        self._pending: list[Any] = []
+        self._closed = False
         self._csv = open(self.partial / SIGNALS_CSV, "w", encoding="utf-8", newline="")
         self._csv.write(",".join(self.columns) + "\n")
         self._can_name = CAN_LOG[can_log]
@@ -63,16 +68,21 @@ class RunRecorder:
     # -- the loop's side: never blocks ---------------------------------------------------------------
 
     def row(self, values: tuple[float, ...]) -> None:
-        try:
-            self._queue.put_nowait(values)
-        except queue.Full:
-            self.dropped += 1
+        self._pending.append(values)
+        if len(self._pending) >= BATCH:
+            self._hand_over()
 
     def can(self, msg: can.Message) -> None:
+        self._pending.append(msg)
+        if len(self._pending) >= BATCH:
+            self._hand_over()
+
+    def _hand_over(self) -> None:
+        batch, self._pending = self._pending, []
         try:
-            self._queue.put_nowait(msg)
+            self._queue.put_nowait(batch)
         except queue.Full:
-            self.dropped += 1
+            self.dropped += len(batch)
 
     # -- the writer thread -----------------------------------------------------------------------------
 
@@ -80,32 +90,48 @@ class RunRecorder:
         get = self._queue.get
         try:
             while True:
-                item = get()
-                if item is _STOP:
+                batch = get()
+                if batch is _STOP:
                     return
-                if isinstance(item, can.Message):
-                    self._can.on_message_received(item)
-                    self.frames += 1
-                else:
-                    # repr of a float round-trips exactly: two identical runs give identical files
-                    self._csv.write(",".join(map(repr, item)) + "\n")
-                    self.rows += 1
+                for item in batch:
+                    if isinstance(item, can.Message):
+                        self._can.on_message_received(item)
+                        self.frames += 1
+                    else:
+                        # repr of a float round-trips exactly: two identical runs give identical files
+                        self._csv.write(",".join(map(repr, item)) + "\n")
+                        self.rows += 1
         except BaseException as e:  # the loop must not die of a full disk; finish() reports it
             self._error = e
             log.error("record writer stopped: %s", e)
-            while get() is not _STOP:  # keep draining so the loop's puts never fill up and block
-                self.dropped += 1
+            while (batch := get()) is not _STOP:  # keep draining so the loop's puts never fill up and block
+                self.dropped += len(batch)
 
-    # -- the end -------------------------------------------------------------------------------------
-
-    def finish(self, summary: dict[str, Any], config: dict[str, Any], timing: dict[str, Any]) -> Path:
-        """Flush everything queued, write summary, config and timing, and publish the directory."""
+    def _close(self) -> None:
+        """Hand over what is pending (blocking: the run is over), stop the writer, close the files."""
+        if self._pending:
+            self._queue.put(self._pending)
+            self._pending = []
         self._queue.put(_STOP)
         self._thread.join()
         self._csv.close()
         self._can.stop()
+        self._closed = True
+
+    # -- the end -------------------------------------------------------------------------------------
+
+    def flush(self) -> Path:
+        """Write out everything queued and close the files; returns signals.csv (still in .partial/),
+        for what is computed from the whole record (a scenario's criteria) before finish()."""
+        if not self._closed:
+            self._close()
         if self._error is not None:
             raise RecordError(f"{self.partial}: writing the record failed: {self._error}")
+        return self.partial / SIGNALS_CSV
+
+    def finish(self, summary: dict[str, Any], config: dict[str, Any], timing: dict[str, Any]) -> Path:
+        """Flush everything queued, write summary, config and timing, and publish the directory."""
+        self.flush()
         summary = {**summary, "dropped_records": self.dropped}
         (self.partial / SUMMARY_JSON).write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
         (self.partial / CONFIG_YAML).write_text(yaml.safe_dump(config, sort_keys=False), encoding="utf-8")
@@ -117,10 +143,8 @@ class RunRecorder:
 
     def abandon(self) -> None:
         """A run that failed before it produced anything worth keeping: remove the partial record."""
-        self._queue.put(_STOP)
-        self._thread.join()
-        self._csv.close()
-        self._can.stop()
+        if not self._closed:
+            self._close()
         shutil.rmtree(self.partial, ignore_errors=True)
 
     @property
@@ -129,7 +153,7 @@ class RunRecorder:
 
 
 def read_signals(path: str | os.PathLike[str]) -> dict[str, list[float]]:
-    """signals.csv back as columns of floats (for tests and tools)."""
+    """signals.csv back as columns of floats (for tests and tools); every value exactly as recorded."""
     with open(path, encoding="utf-8") as f:
         header = f.readline().strip().split(",")
         cols: list[list[float]] = [[] for _ in header]
@@ -137,3 +161,13 @@ def read_signals(path: str | os.PathLike[str]) -> dict[str, list[float]]:
             for col, cell in zip(cols, line.rstrip("\n").split(",")):
                 col.append(float(cell))
     return dict(zip(header, cols))
+
+
+def read_signal_arrays(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
+    """signals.csv as numpy columns (numpy's C parser: a full UDDS record in well under a second)."""
+    with open(path, encoding="utf-8") as f:
+        header = f.readline().strip().split(",")
+        data = np.loadtxt(f, delimiter=",", ndmin=2)
+    if data.size == 0:
+        return {name: np.empty(0) for name in header}
+    return {name: data[:, k] for k, name in enumerate(header)}

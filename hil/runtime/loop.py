@@ -46,6 +46,9 @@ class Timing:
 
 
 Recorder = Callable[[tuple[float, ...]], None]
+# lockstep with the BCU in this process: its cycle, run in the loop's thread right after the bench's
+# frames (the two strictly alternate, so a thread would add only its hand-over, ~50 us a cycle)
+Peer = Callable[[], object]
 
 
 def _record(core: BenchCore, record: Recorder | None, every: int) -> None:
@@ -53,7 +56,8 @@ def _record(core: BenchCore, record: Recorder | None, every: int) -> None:
         record(core.record_row())
 
 
-def handshake(core: BenchCore, timeout_s: float, reply_s: float = 0.2, needed: int = 3) -> None:
+def handshake(core: BenchCore, timeout_s: float, reply_s: float = 0.2, needed: int = 3,
+              peer: Peer | None = None) -> None:
     """Lockstep start: at rest, send cycles until the BCU has answered `needed` in a row, so it is up,
     past its start-up supervision, and every run starts from the same state."""
     end = time.monotonic() + timeout_s
@@ -63,6 +67,8 @@ def handshake(core: BenchCore, timeout_s: float, reply_s: float = 0.2, needed: i
             raise BcuNoReply(f"no BCU answered the bench's frames within {timeout_s:g} s "
                              "(is it running, on the same interface and channel?)")
         counter = core.send_frames()
+        if peer is not None:
+            peer()
         in_a_row = in_a_row + 1 if _await_reply(core, counter, 0.0, reply_s) else 0
     core.cycles = 0  # the 20 ms frames keep the same phase whatever the handshake took
     core.apply_commands(0.0)
@@ -99,7 +105,7 @@ def _await_reply(core: BenchCore, counter: int, now: float, timeout_s: float) ->
 
 
 def run_lockstep(core: BenchCore, steps: int, reply_timeout_s: float, record: Recorder | None = None,
-                 record_every: int = 10, stop: threading.Event | None = None) -> Timing:
+                 record_every: int = 10, stop: threading.Event | None = None, peer: Peer | None = None) -> Timing:
     """As fast as possible; each CAN cycle waits for the BCU's answer to that cycle's sensor frame."""
     timing = Timing("lockstep")
     n = core.steps_per_cycle
@@ -110,6 +116,8 @@ def run_lockstep(core: BenchCore, steps: int, reply_timeout_s: float, record: Re
         if k % n == 0:
             now = core.t
             counter = core.send_frames()
+            if peer is not None:
+                peer()
             if not _await_reply(core, counter, now, reply_timeout_s):
                 raise BcuNoReply(f"the BCU did not answer CAN cycle {core.cycles - 1} (t = {now:.2f} s) "
                                  f"within {reply_timeout_s:g} s")

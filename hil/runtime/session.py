@@ -18,11 +18,13 @@ from typing import Any, Callable, Iterator
 from hil.bcu.node import INPUTS as BCU_INPUTS
 from hil.bcu.node import BcuNode, geometry
 from hil.config import BenchConfig, ScenarioConfig, VehicleConfig
+from hil.criteria import Criterion, evaluate
+from hil.criteria import report as criteria_report
 from hil.io.bus import BusSettings, open_bus
 from hil.io.can_port import CanPort
 from hil.io.codec import Codec
 from hil.io.config_files import load_vehicle, resolve_vehicle
-from hil.io.record import RunRecorder
+from hil.io.record import RunRecorder, read_signal_arrays
 from hil.io.schedule_files import load_schedule
 from hil.runtime import loop
 from hil.runtime.bench import COLUMNS, INPUTS, MONITORED, BenchCore
@@ -36,6 +38,7 @@ class BcuHandle:
     mode: str
     stop: Callable[[], int | None]  # returns the BCU process's exit code where there is one
     pid: int | None = None
+    peer: loop.Peer | None = None  # an embedded lockstep BCU's cycle, for the loop to run
 
 
 @contextmanager
@@ -63,12 +66,22 @@ def bench_port(bench: BenchConfig, vehicle: VehicleConfig, vehicle_ref: str, alg
 
 def _embedded_bcu(settings: BusSettings, vehicle: VehicleConfig, algorithm: str, clock: str, bench: BenchConfig,
                   codec: Codec) -> BcuHandle:
-    """The same BcuNode as `hil-bench bcu`, in a thread, on the in-process virtual bus."""
+    """The same BcuNode as `hil-bench bcu` on the in-process virtual bus: in a thread of its own in
+    realtime; in lockstep its cycle is run by the loop (loop.Peer)."""
     port = CanPort(open_bus(settings), codec, BCU_INPUTS, "BCU", bench.bcu.timeout_cycles)
     node = BcuNode(port, vehicle.regen, geometry(vehicle), algorithm)
+    if clock == "lockstep":
+        cycle = 0
+
+        def answer() -> bool:
+            nonlocal cycle
+            answered = node.lockstep_cycle(cycle)
+            cycle += answered  # as in BcuNode.run_lockstep: only answered cycles count
+            return answered
+
+        return BcuHandle("embedded", lambda: port.close(), peer=answer)
     stop = threading.Event()
-    run = node.run_lockstep if clock == "lockstep" else node.run_realtime
-    thread = threading.Thread(target=run, args=(stop,), name="hil-bcu", daemon=True)
+    thread = threading.Thread(target=node.run_realtime, args=(stop,), name="hil-bcu", daemon=True)
     thread.start()
 
     def halt() -> None:
@@ -119,6 +132,14 @@ def _spawned_bcu(settings: BusSettings, vehicle_ref: str, algorithm: str, clock:
     return BcuHandle("spawn", halt, proc.pid)
 
 
+# every key of summary.json: what a scenario's criteria may name
+SUMMARY_KEYS = ("scenario", "clock", "interface", "channel", "duration_s", "distance_km", "traction_energy_wh",
+                "braking_energy_wh", "regen_energy_wh", "friction_energy_wh", "fuel_g", "soc_start", "soc_end",
+                "speed_error_rms_kmh", "speed_error_max_kmh", "lateness_p99_us", "overruns", "real_time_factor",
+                "can_tx", "can_rx", "e2e_errors", "bcu_timeouts", "valve_fallbacks", "pump_starts", "verdict",
+                "failed_checks", "dropped_records")
+
+
 def summarize(core: BenchCore, scenario: ScenarioConfig | None, timing: loop.Timing, port: CanPort,
               soc_start: float, interface: dict[str, Any], error: str | None) -> dict[str, Any]:
     s = core.state
@@ -149,6 +170,17 @@ def summarize(core: BenchCore, scenario: ScenarioConfig | None, timing: loop.Tim
         "valve_fallbacks": core.valve.fallbacks, "pump_starts": core.pump.starts,
         "verdict": "fail" if checks else "pass", "failed_checks": checks,
     }
+
+
+def judge(summary: dict[str, Any], criteria: tuple[Criterion, ...], signals: dict[str, Any]) -> None:
+    """A scenario's criteria on the finished run: results into the summary, failures into its verdict.
+    Criteria that compare with another run are left for whoever has both (the pytest plugin)."""
+    results = evaluate(criteria, signals, summary)
+    summary.update(criteria_report(results))
+    failed = [r.message for r in results if r.passed is False]
+    if failed:
+        summary["failed_checks"] = [*summary["failed_checks"], *failed]
+        summary["verdict"] = "fail"
 
 
 def run(bench: BenchConfig, scenario: ScenarioConfig | None, out_dir: Path, scenario_dir: Path | None = None,
@@ -187,19 +219,24 @@ def run(bench: BenchConfig, scenario: ScenarioConfig | None, out_dir: Path, scen
                 duration = scenario.duration_s or schedule.duration_s  # type: ignore[union-attr]
                 steps = int(round(duration * bench.plant_rate_hz))
             try:
+                port.tap = None  # the CAN log starts with the run: no start-up frames at t = 0 in it
                 if bench.clock == "lockstep":
-                    loop.handshake(core, bench.bcu.startup_timeout_s)
+                    loop.handshake(core, bench.bcu.startup_timeout_s, peer=bcu.peer)
+                    port.tap = recorder.can
                     timing = loop.run_lockstep(core, steps or 0, bench.bcu.reply_timeout_s, recorder.row,
-                                               bench.record.decimation, stop)
+                                               bench.record.decimation, stop, bcu.peer)
                 else:
                     config["realtime_warnings"] = loop.prepare_realtime(bench.realtime)
                     if scenario is not None:
                         loop.wait_for_bcu(core, bench.bcu.startup_timeout_s, stop)
+                    port.tap = recorder.can
                     timing = loop.run_realtime(core, None if then_idle else steps, bench.realtime, recorder.row,
                                                bench.record.decimation, stop, status)
             except loop.BcuNoReply as e:
                 error = str(e)
             summary = summarize(core, scenario, timing, port, soc, iface, error)
+        if scenario is not None and scenario.criteria:
+            judge(summary, scenario.criteria, read_signal_arrays(recorder.flush()))
     except BaseException:
         recorder.abandon()
         raise

@@ -1,0 +1,340 @@
+"""Named checks of a scenario over recorded signals and summary values: parsed before a run, evaluated after."""
+
+from __future__ import annotations
+
+import math
+import operator
+from collections.abc import Callable, Collection, Mapping
+import dataclasses
+from dataclasses import dataclass
+from typing import Any, NamedTuple, NoReturn
+
+import numpy as np
+
+from hil.params import ConfigError
+
+STATS: dict[str, Callable[[np.ndarray], float]] = {
+    "max": lambda x: float(np.max(x)), "min": lambda x: float(np.min(x)),
+    "mean": lambda x: float(np.mean(x)), "rms": lambda x: float(np.sqrt(np.mean(x ** 2))),
+    "absmax": lambda x: float(np.max(np.abs(x))), "first": lambda x: float(x[0]),
+    "last": lambda x: float(x[-1]), "change": lambda x: float(x[-1] - x[0]),
+}
+_CONDITION_STATS = ("duration_s", "fraction")  # these count where `when` holds, not a signal's values
+STAT_NAMES = (*STATS, *_CONDITION_STATS)
+RELATIONS: dict[str, tuple[Callable[[Any, Any], Any], str]] = {
+    "gt": (operator.gt, ">"), "ge": (operator.ge, ">="), "lt": (operator.lt, "<"), "le": (operator.le, "<=")}
+_KEYS = ("name", "description", "summary", "signal", "minus", "stat", "window_s", "when", "min", "max", "compare")
+_SIGNAL_ONLY = ("minus", "stat", "window_s", "when")
+# the unit is the last part of a recorded name (speed_kmh, regen_torque_nm); unknown suffixes have none
+UNITS = {"kmh": "km/h", "mps": "m/s", "nm": "N m", "n": "N", "bar": "bar", "s": "s", "m": "m", "km": "km",
+         "rpm": "rpm", "pct": "%", "w": "W", "wh": "Wh", "j": "J", "g": "g", "us": "us"}
+TIME = "t_s"
+
+
+class CriteriaError(ConfigError):
+    """A criterion is malformed or names an unknown signal or summary key (a ConfigError, so a ValueError)."""
+
+
+def unit_of(name: str) -> str:
+    return UNITS.get(name.rsplit("_", 1)[-1], "") if "_" in name else ""
+
+
+@dataclass(frozen=True)
+class Condition:
+    signal: str
+    relation: str  # gt, ge, lt, le
+    threshold: float
+
+    def __str__(self) -> str:
+        return f"{self.signal} {RELATIONS[self.relation][1]} {self.threshold:g}"
+
+
+@dataclass(frozen=True)
+class Compare:
+    run: str
+    relation: str
+    margin: float = 0.0
+
+
+@dataclass(frozen=True)
+class Criterion:
+    name: str
+    description: str | None = None
+    summary: str | None = None  # exactly one of summary and signal
+    signal: str | None = None
+    minus: str | None = None
+    stat: str | None = None
+    window_s: tuple[float, float] | None = None
+    when: tuple[Condition, ...] = ()
+    min: float | None = None
+    max: float | None = None
+    compare: Compare | None = None
+
+    @property
+    def unit(self) -> str:
+        if self.summary is not None:
+            return unit_of(self.summary)
+        return {"duration_s": "s", "fraction": ""}.get(self.stat or "", unit_of(self.signal or ""))
+
+    @property
+    def subject(self) -> str:
+        if self.summary is not None:
+            return self.summary
+        text = f"{self.stat} {self.signal}" + (f" - {self.minus}" if self.minus else "")
+        if self.stat in _CONDITION_STATS:
+            text = f"{self.stat} of {self.signal}"
+        if self.window_s is not None:
+            text += f" in t [{self.window_s[0]:g}, {self.window_s[1]:g}] s"
+        if self.when:
+            text += " where " + " and ".join(map(str, self.when))
+        return text
+
+
+class RunData(NamedTuple):
+    signals: Mapping[str, Any]  # arrays (or lists) of samples by column name
+    summary: Mapping[str, Any]
+
+
+@dataclass(frozen=True)
+class Result:
+    name: str
+    passed: bool | None  # None: not evaluated (a compare whose other run was not given)
+    value: float | None  # None when nothing could be measured; never NaN
+    bound: str
+    message: str
+    unit: str = ""
+    description: str | None = None
+
+    def as_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)  # all plain values; value is None rather than NaN
+
+
+# ------------------------------------------------------------------------------------------- parsing
+
+
+def _kind(value: object) -> str:
+    return "a list" if isinstance(value, list) else "a mapping" if isinstance(value, dict) else \
+        f"{type(value).__name__} {value!r}"
+
+
+def parse_criteria(data: object, where: str, signals: Collection[str],
+                   summary_keys: Collection[str]) -> tuple[Criterion, ...]:
+    """Validate the `criteria:` list of a scenario; raises CriteriaError naming `where`, the index and name."""
+    if data is None:
+        return ()
+    if not isinstance(data, list):
+        raise CriteriaError(f"{where}: criteria: expected a list of mappings, got {_kind(data)}")
+    out: list[Criterion] = []
+    seen: dict[str, int] = {}
+    for i, item in enumerate(data):
+        c = _parse_one(item, f"{where}: criteria[{i}]", set(signals), set(summary_keys))
+        if c.name in seen:
+            raise CriteriaError(f"{where}: criteria[{i}] ({c.name}): name already used by criteria[{seen[c.name]}]")
+        seen[c.name] = i
+        out.append(c)
+    return tuple(out)
+
+
+def _parse_one(item: object, at: str, signals: set[str], summary_keys: set[str]) -> Criterion:
+    name = item.get("name") if isinstance(item, dict) else None
+    if isinstance(name, str) and name:
+        at = f"{at} ({name})"
+
+    def fail(message: str) -> NoReturn:
+        raise CriteriaError(f"{at}: {message}")
+
+    def text(key: str, required: bool = False) -> str | None:
+        v = item.get(key)
+        if (v is not None or required) and not (isinstance(v, str) and v):
+            fail(f"{key}: expected a non-empty string, got {_kind(v)}")
+        return v
+
+    def number(key: str, v: object) -> float:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            fail(f"{key}: expected a number, got {_kind(v)}")
+        if not math.isfinite(float(v)):
+            fail(f"{key}: must be finite, got {v!r}")
+        return float(v)
+
+    def known_signal(key: str, v: object) -> str:
+        if not isinstance(v, str):
+            fail(f"{key}: expected a signal name, got {_kind(v)}")
+        if v not in signals:
+            fail(f"{'' if key == 'signal' else key + ': '}unknown signal {v!r} (known: {', '.join(sorted(signals))})")
+        return v
+
+    def keys(key: str, mapping: object, known: tuple[str, ...], required: tuple[str, ...], form: str) -> dict:
+        if not isinstance(mapping, dict):
+            fail(f"{key}expected {form}, got {_kind(mapping)}")
+        for k in mapping:
+            if k not in known:
+                fail(f"{key}unknown key {k!r} (known: {', '.join(known)})")
+        for k in required:
+            if k not in mapping:
+                fail(f"{key}missing key {k!r}")
+        return mapping
+
+    item = keys("", item, _KEYS, ("name",), "a mapping")
+    text("name", required=True)
+    description = text("description")
+    summary = signal = minus = stat = None
+    window: tuple[float, float] | None = None
+    when: tuple[Condition, ...] = ()
+    if ("summary" in item) == ("signal" in item):
+        fail("needs exactly one subject: summary: KEY or signal: NAME")
+    if "summary" in item:
+        summary = text("summary")
+        if summary not in summary_keys:
+            fail(f"unknown summary key {summary!r} (known: {', '.join(sorted(summary_keys))})")
+        for key in _SIGNAL_ONLY:
+            if key in item:
+                fail(f"{key}: applies to signal criteria only, not to summary: {summary}")
+    else:
+        signal = known_signal("signal", item["signal"])
+        stat = item.get("stat")
+        if stat not in STAT_NAMES:
+            fail(f"stat: expected one of {', '.join(STAT_NAMES)}, got {_kind(stat) if 'stat' in item else 'nothing'}")
+        if item.get("minus") is not None:
+            minus = known_signal("minus", item["minus"])
+            if unit_of(minus) != unit_of(signal):  # a difference of unlike quantities is a typo
+                fail(f"minus: {minus} is not in the unit of {signal}")
+            if stat in _CONDITION_STATS:
+                fail(f"minus: has no effect with stat {stat}, which counts the `when` condition")
+        if item.get("window_s") is not None:
+            w = item["window_s"]
+            if not isinstance(w, list) or len(w) != 2:
+                fail(f"window_s: expected [t0, t1], got {_kind(w)}")
+            window = (number("window_s[0]", w[0]), number("window_s[1]", w[1]))
+            if window[0] > window[1]:
+                fail(f"window_s: t0 {window[0]:g} is after t1 {window[1]:g}")
+        if (window is not None or stat == "duration_s") and TIME not in signals:
+            fail(f"needs the time signal {TIME!r}, which is not recorded")
+        if "when" in item:
+            conds = item["when"]
+            if not isinstance(conds, list) or not conds:
+                fail(f"when: expected a non-empty list of conditions, got {_kind(conds)}")
+            parsed = []
+            for j, cond in enumerate(conds):
+                key = f"when[{j}]"
+                keys(f"{key}: ", cond, ("signal", *RELATIONS), ("signal",), "{signal: NAME, gt|ge|lt|le: number}")
+                found = [k for k in RELATIONS if k in cond]
+                if len(found) != 1:
+                    fail(f"{key}: needs exactly one of {', '.join(RELATIONS)}, got {', '.join(found) or 'none'}")
+                rel = found[0]
+                parsed.append(Condition(known_signal(f"{key}.signal", cond["signal"]), rel,
+                                        number(f"{key}.{rel}", cond[rel])))
+            when = tuple(parsed)
+        elif stat in _CONDITION_STATS:
+            fail(f"stat {stat} needs a `when` condition to count")
+    lo = number("min", item["min"]) if "min" in item else None
+    hi = number("max", item["max"]) if "max" in item else None
+    compare = None
+    if "compare" in item:
+        if lo is not None or hi is not None:
+            fail("compare and min/max are mutually exclusive")
+        cmp = keys("compare: ", item["compare"], ("run", "relation", "margin"), ("run", "relation"),
+                   "{run: NAME, relation: gt|ge|lt|le, margin: number}")
+        if not isinstance(cmp["run"], str) or not cmp["run"]:
+            fail(f"compare.run: expected a run name, got {_kind(cmp['run'])}")
+        if not isinstance(cmp["relation"], str) or cmp["relation"] not in RELATIONS:
+            fail(f"compare.relation: expected one of {', '.join(RELATIONS)}, got {_kind(cmp['relation'])}")
+        compare = Compare(cmp["run"], cmp["relation"], number("compare.margin", cmp.get("margin", 0.0)))
+    elif lo is None and hi is None:
+        fail("needs a bound: min, max or both, or compare")
+    if lo is not None and hi is not None and lo > hi:
+        fail(f"min {lo:g} is above max {hi:g}")
+    return Criterion(name, description, summary, signal, minus, stat, window, when, lo, hi, compare)
+
+
+# ---------------------------------------------------------------------------------------- evaluation
+
+
+def _measure(c: Criterion, signals: Mapping[str, Any], summary: Mapping[str, Any]) -> tuple[float | None, str]:
+    """The criterion's value on one run, or None and why not (a run's record is never an exception)."""
+    if c.summary is not None:
+        v = summary.get(c.summary)
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+            return None, f"summary has no number for {c.summary} (got {v!r})"
+        return (float(v), "") if math.isfinite(float(v)) else (None, f"{c.summary} is not finite")
+    names = {n for n in (c.signal, c.minus, *(w.signal for w in c.when)) if n is not None}
+    if c.window_s is not None or c.stat == "duration_s":
+        names.add(TIME)
+    for n in sorted(names):
+        if n not in signals:
+            return None, f"signal {n} not recorded"
+    cols = {n: np.asarray(signals[n], dtype=float) for n in names}
+    if len({a.shape for a in cols.values()}) != 1 or next(iter(cols.values())).ndim != 1:
+        return None, f"signals {', '.join(sorted(cols))} are not columns of equal length"
+    x = cols[c.signal] - cols[c.minus] if c.minus else cols[c.signal]  # type: ignore[index]
+    base = np.ones(x.shape, dtype=bool)
+    if c.window_s is not None:
+        base &= (cols[TIME] >= c.window_s[0]) & (cols[TIME] <= c.window_s[1])
+    cond = np.ones(x.shape, dtype=bool)
+    for w in c.when:
+        cond &= RELATIONS[w.relation][0](cols[w.signal], w.threshold)
+    if c.stat in _CONDITION_STATS:  # the window is the whole; `when` is what is counted in it
+        if not base.any():
+            return None, "no samples selected"
+        k = int(np.count_nonzero(base & cond))
+        if c.stat == "fraction":
+            return k / int(np.count_nonzero(base)), ""
+        if x.size < 2:
+            return None, f"duration_s needs at least two samples of {TIME}"
+        v = k * float(np.median(np.diff(cols[TIME])))
+    else:
+        sel = x[base & cond]
+        if sel.size == 0:
+            return None, "no samples selected"
+        v = STATS[c.stat](sel)  # type: ignore[index]
+    return (v, "") if math.isfinite(v) else (None, "the selected samples are not finite")
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.0f}" if abs(x) >= 1e4 else f"{x:.4g}"
+
+
+def evaluate(criteria: Collection[Criterion], signals: Mapping[str, Any], summary: Mapping[str, Any],
+             others: Mapping[str, RunData] | None = None) -> tuple[Result, ...]:
+    """Each criterion's value and verdict on this run; compares read the other runs in `others`."""
+    results = []
+    for c in criteria:
+        unit = f" {c.unit}" if c.unit else ""
+        value, why = _measure(c, signals, summary)
+        passed: bool | None
+        if c.compare is None:
+            bound = (f"in [{c.min:g}, {c.max:g}]" if c.min is not None and c.max is not None
+                     else f">= {c.min:g}" if c.min is not None else f"<= {c.max:g}")
+            passed = value is not None and (c.min is None or value >= c.min) and (c.max is None or value <= c.max)
+        else:
+            op, sym = RELATIONS[c.compare.relation]
+            run, m = c.compare.run, c.compare.margin
+            margin = f" + {m:g}" if m > 0 else f" - {-m:g}" if m < 0 else ""
+            other = (others or {}).get(run)
+            other_value, other_why = (_measure(c, other.signals, other.summary) if other is not None
+                                      else (None, f"not evaluated, needs run {run}"))
+            bound = f"{sym} {run}'s {'value' if other_value is None else _fmt(other_value)}{margin}"
+            if other is None and value is not None:  # a measurement that failed here fails, other run or not
+                passed, why = None, other_why
+            elif value is None or other_value is None:
+                passed, why = False, why or f"{run}: {other_why}"
+            else:
+                passed = bool(op(value, other_value + m))
+        measured = f"{c.subject} = {_fmt(value)}{unit}" if value is not None else c.subject
+        if passed is None:
+            message = f"{c.name}: {measured}, bound {bound}{unit}: {why}"
+        else:
+            detail = f": {why}" if why else ""
+            message = f"{c.name}: {measured}{detail}, bound {bound}{unit}: {'passed' if passed else 'FAILED'}"
+        results.append(Result(c.name, passed, value, bound, message, c.unit, c.description))
+    return tuple(results)
+
+
+def verdict(results: Collection[Result]) -> str:
+    """'fail' if any criterion failed; not-evaluated ones (passed None) do not fail the run."""
+    return "fail" if any(r.passed is False for r in results) else "pass"
+
+
+def report(results: Collection[Result]) -> dict[str, Any]:
+    """The summary.json part: the verdict, every result, and the names that were not evaluated."""
+    return {"criteria_verdict": verdict(results), "criteria": [r.as_dict() for r in results],
+            "criteria_not_evaluated": [r.name for r in results if r.passed is None]}

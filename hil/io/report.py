@@ -1,0 +1,203 @@
+"""Run records as PNG figures laid out like the paper's Fig. 12/13 and a short Markdown summary."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import yaml
+
+from hil.io.record import CONFIG_YAML, SIGNALS_CSV, SUMMARY_JSON, read_signals
+
+# the columns the figure needs; every one is in hil.runtime.bench.COLUMNS
+NEEDED = ("t_s", "target_speed_kmh", "speed_kmh", "motor_torque_nm", "regen_request_nm", "soc_pct",
+          "front_bar", "rear_bar", "master_cylinder_bar", "ratio")
+TARGET_TOLERANCE_KMH = 0.5  # two runs of one schedule record the same target, up to sampling
+MISSING_MPL = "matplotlib is needed for reports: pip install matplotlib"
+
+
+class ReportError(ValueError):
+    """A run directory cannot be reported (missing, incomplete, or not comparable with the others)."""
+
+
+@dataclass
+class Run:
+    path: Path
+    summary: dict[str, Any]
+    config: dict[str, Any]
+    signals: dict[str, np.ndarray]
+
+    @property
+    def scenario(self) -> str:
+        return self.summary.get("scenario") or "idle"  # a daemon run without a scenario
+
+    @property
+    def vehicle(self) -> str:
+        return Path(str(self.config.get("vehicle") or "?")).stem
+
+    @property
+    def algorithm(self) -> str:
+        return str(self.config.get("algorithm") or "?")
+
+    @property
+    def schedule(self) -> tuple[Any, Any]:
+        sc = self.config.get("scenario") or {}
+        return sc.get("schedule"), sc.get("duration_s")
+
+    @property
+    def label(self) -> str:
+        return f"{self.scenario}, {self.vehicle}, algorithm {self.algorithm}"
+
+
+def load_run(run_dir: Path) -> Run:
+    """One complete run record, checked for what the report needs."""
+    run_dir = Path(run_dir)
+    if run_dir.name.endswith(".partial"):
+        raise ReportError(f"{run_dir}: an incomplete record (the run is still going or crashed)")
+    if not run_dir.is_dir():
+        partial = run_dir.with_name(run_dir.name + ".partial")
+        hint = f" (only {partial.name} exists: the run is still going or crashed)" if partial.exists() else ""
+        raise ReportError(f"{run_dir}: no such run directory{hint}")
+    for name in (SIGNALS_CSV, SUMMARY_JSON, CONFIG_YAML):
+        if not (run_dir / name).is_file():
+            raise ReportError(f"{run_dir}: {name} missing (not a complete run record)")
+    try:
+        summary = json.loads((run_dir / SUMMARY_JSON).read_text(encoding="utf-8"))
+        config = yaml.safe_load((run_dir / CONFIG_YAML).read_text(encoding="utf-8")) or {}
+        raw = read_signals(run_dir / SIGNALS_CSV)
+    except (ValueError, yaml.YAMLError) as e:  # JSONDecodeError is a ValueError, so is a bad float
+        raise ReportError(f"{run_dir}: unreadable record: {e}") from None
+    missing = [c for c in NEEDED if c not in raw]
+    if missing:
+        raise ReportError(f"{run_dir / SIGNALS_CSV}: column(s) {', '.join(missing)} missing")
+    if len(raw["t_s"]) < 2:
+        raise ReportError(f"{run_dir / SIGNALS_CSV}: fewer than two samples")
+    return Run(run_dir, summary, config, {k: np.asarray(v, dtype=float) for k, v in raw.items()})
+
+
+def check_comparable(runs: Sequence[Run]) -> None:
+    """Overlay only runs of one schedule: vehicles and algorithms may differ (the I vs II comparison)."""
+    first = runs[0]
+    for r in runs[1:]:
+        if r.schedule != first.schedule:
+            raise ReportError(f"{r.path}: schedule {r.schedule[0]!r} (duration {r.schedule[1]}) differs from "
+                              f"{first.path}'s {first.schedule[0]!r} (duration {first.schedule[1]}): "
+                              "report them separately")
+        # the same schedule name may still be another CSV beside another scenario file: compare the traces
+        t0, t1 = first.signals["t_s"], r.signals["t_s"]
+        common = (t1 >= t0[0]) & (t1 <= t0[-1])  # the runs may differ in duration or decimation
+        diff = np.interp(t1[common], t0, first.signals["target_speed_kmh"]) - r.signals["target_speed_kmh"][common]
+        if not common.any() or np.abs(diff).max() > TARGET_TOLERANCE_KMH:
+            raise ReportError(f"{r.path}: target speed differs from {first.path}'s: not the same schedule")
+
+
+def _fmt(x: Any, digits: int) -> str:
+    return f"{x:.{digits}f}" if isinstance(x, (int, float)) and not isinstance(x, bool) else "n/a"
+
+
+def regen_share_pct(summary: dict[str, Any]) -> float | None:
+    """Regenerated energy (into the battery) as a share of all braking energy at the wheels."""
+    braking, regen = summary.get("braking_energy_wh"), summary.get("regen_energy_wh")
+    if not isinstance(braking, (int, float)) or not isinstance(regen, (int, float)) or braking <= 0:
+        return None
+    return 100.0 * regen / braking
+
+
+def _figure(runs: Sequence[Run], path: Path, title: str) -> None:
+    try:
+        from matplotlib.figure import Figure  # no pyplot: no global state, no GUI backend
+    except ImportError:
+        raise ReportError(MISSING_MPL) from None
+    from matplotlib.lines import Line2D
+
+    fig = Figure(figsize=(10, 12), dpi=120, layout="constrained")
+    axes = fig.subplots(5, 1, sharex=True)
+    colours = [f"C{k % 10}" for k in range(len(runs))]
+    # line style tells the signal, colour tells the run; a request or source is a wide pale band under the result
+    band = dict(lw=4.0, alpha=0.3)
+    thin = dict(lw=1.1)
+    panels = [
+        ("(a) Vehicle speed", "speed [km/h]", [("speed_kmh", 1, "-", "actual", thin)]),
+        ("(b) Motor torque (negative: generating)", "torque [N m]",
+         [("regen_request_nm", -1, "-", "regen request (negated)", band),
+          ("motor_torque_nm", 1, "-", "motor torque", thin)]),
+        ("(c) Battery state of charge", "SOC [%]", [("soc_pct", 1, "-", "SOC", thin)]),
+        ("(d) Wheel brake pressure", "pressure [bar]",
+         [("master_cylinder_bar", 1, "-", "master cylinder", band), ("rear_bar", 1, "--", "rear wheel", thin),
+          ("front_bar", 1, "-", "front wheel", thin)]),
+        ("(e) CVT ratio", "ratio [-]", [("ratio", 1, "-", "CVT ratio", thin)]),
+    ]
+    first = runs[0].signals
+    axes[0].plot(first["t_s"], first["target_speed_kmh"], color="black", ls="--", lw=1.2, zorder=3)
+    for ax, (name, ylabel, lines) in zip(axes, panels):
+        for run, colour in zip(runs, colours):
+            s = run.signals
+            for col, sign, ls, _, style in lines:
+                ax.plot(s["t_s"], sign * s[col], color=colour, ls=ls, **style)
+        ax.set_title(name, loc="left", fontsize=10)
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.4)
+        keys = ([Line2D([], [], color="black", ls="--", label="target")] if ax is axes[0] else []) + [
+            Line2D([], [], color="grey", ls=ls, label=lab, **style) for _, _, ls, lab, style in lines]
+        if len(keys) > 1:  # a key of line styles, outside the axes so it never hides a curve
+            ax.legend(handles=keys, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+    axes[1].axhline(0.0, color="black", lw=0.6)
+    axes[-1].set_xlabel("time [s]")
+    axes[-1].set_xlim(min(0.0, *(r.signals["t_s"][0] for r in runs)), max(r.signals["t_s"][-1] for r in runs))
+    labels = [r.label for r in runs]
+    if len(set(labels)) < len(labels):  # two runs of one setup: tell them apart by directory
+        labels = [f"{lab} [{r.path.name}]" for lab, r in zip(labels, runs)]
+    fig.suptitle(title, fontsize=12)
+    fig.legend(handles=[Line2D([], [], color=c, lw=2, label=lab) for lab, c in zip(labels, colours)],
+               loc="outside lower center", ncol=min(len(runs), 2), fontsize=9, frameon=False)
+    fig.savefig(path, dpi=120)
+
+
+def _markdown(runs: Sequence[Run], images: Sequence[Path], title: str) -> str:
+    head = ["run", "scenario", "vehicle", "algorithm", "clock", "distance_km", "braking_energy_wh",
+            "regen_energy_wh", "regen share [%]", "soc_start", "soc_end", "fuel_g", "speed_error_rms_kmh", "verdict"]
+    out = [f"# {title}", "", "| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
+    for r in runs:
+        s = r.summary
+        cells = [r.path.name, r.scenario, r.vehicle, r.algorithm, str(s.get("clock", "n/a")),
+                 _fmt(s.get("distance_km"), 3), _fmt(s.get("braking_energy_wh"), 2),
+                 _fmt(s.get("regen_energy_wh"), 2), _fmt(regen_share_pct(s), 1), _fmt(s.get("soc_start"), 2),
+                 _fmt(s.get("soc_end"), 2), _fmt(s.get("fuel_g"), 2), _fmt(s.get("speed_error_rms_kmh"), 3),
+                 str(s.get("verdict", "n/a"))]
+        out.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
+    out.append("")
+    out += [f"![{p.stem}]({p.name})" for p in images]
+    for r in runs:
+        criteria, failed = r.summary.get("criteria"), r.summary.get("failed_checks")
+        if not criteria and not failed:
+            continue
+        out += ["", f"## {r.path.name}: checks", ""]
+        for c in criteria or []:
+            verdict = {True: "PASS", False: "FAIL", None: "N/A"}.get(c.get("passed"), "N/A")  # None: not evaluated
+            value = c.get("value")
+            value = f"{value:.4g} {c.get('unit') or ''}".rstrip() if isinstance(value, (int, float)) else "n/a"
+            text = c.get("message") or f"value {value}, bound {c.get('bound', 'n/a')}"
+            out.append(f"- {verdict} {c.get('name', '?')}: {text}")
+        # failed checks are more than the criteria (BCU timeouts, E2E errors); a failed criterion is one too
+        listed = {c.get("message") for c in criteria or []}
+        out += [f"- FAIL {msg}" for msg in failed or [] if msg not in listed]
+    return "\n".join(out) + "\n"
+
+
+def write_report(run_dirs: Sequence[Path], out_dir: Path, title: str | None = None) -> list[Path]:
+    """Write fig_<scenario>.png and report.md for runs of one schedule into out_dir; return the files."""
+    if not run_dirs:
+        raise ReportError("no run directories given")
+    runs = [load_run(Path(d)) for d in run_dirs]
+    check_comparable(runs)
+    title = title or f"hil-bench: {runs[0].scenario} ({len(runs)} run{'s' if len(runs) > 1 else ''})"
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fig_path = out_dir / f"fig_{runs[0].scenario}.png"
+    _figure(runs, fig_path, title)
+    md_path = out_dir / "report.md"
+    md_path.write_text(_markdown(runs, [fig_path], title), encoding="utf-8")
+    return [fig_path, md_path]
