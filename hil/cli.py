@@ -147,10 +147,11 @@ def _print_summary(summary: dict) -> None:
         print(f"  {key:22s} {value}")
 
 
-def _run_and_report(bench, scenario, scenario_dir, out: Path, stop, then_idle=False, status=None) -> int:
+def _run_and_report(bench, scenario, scenario_dir, out: Path, stop, then_idle=False, status=None,
+                    speed: float = 1.0) -> int:
     from hil.runtime import session
 
-    summary = session.run(bench, scenario, out, scenario_dir, stop, then_idle, status)
+    summary = session.run(bench, scenario, out, scenario_dir, stop, then_idle, status, speed)
     print(f"run record: {out}")
     _print_summary(summary)
     if summary["setup_error"]:
@@ -214,6 +215,32 @@ def _daemon(args: argparse.Namespace) -> int:
     code = _run_and_report(bench, scenario, scenario_dir, out, stop, then_idle=scenario is None or
                            args.then == "idle", status=status)
     return EXIT_OK if stop.is_set() and code != EXIT_BAD_INPUT else code
+
+
+def _replay(args: argparse.Namespace) -> int:
+    import dataclasses
+    import logging
+
+    from hil.config import ReplayConfig, ScenarioConfig
+
+    logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    trace = Path(args.trace).resolve()
+    cfg = ReplayConfig(str(trace), args.format, args.dbc, args.signal, args.start, args.end, args.resample,
+                       args.max_gap)
+    if args.scenario:
+        scenario, scenario_dir = _scenario(args.scenario)
+    else:  # the trace alone: the bench's vehicle and algorithm; its target speed, if it has one
+        scenario, scenario_dir = ScenarioConfig(
+            f"replay-{trace.stem}", f"replay of {trace.name}", None, None, None, None, None, 0.0,
+            args.max_speed_error, driver=cfg), None
+    scenario = dataclasses.replace(scenario, driver=cfg, **({"algorithm": args.algorithm} if args.algorithm else {}))
+    bench, _ = _bench_config(args)
+    if not args.speed > 0:
+        raise ValueError(f"--speed must be > 0, got {args.speed}")
+    out = Path(args.out) if args.out else _default_out(scenario.name)
+    print(f"hil-bench replay: {trace} ({scenario.name}), clock {bench.clock}"
+          + (f" at {args.speed:g}x" if bench.clock == "realtime" and args.speed != 1 else ""))
+    return _run_and_report(bench, scenario, scenario_dir, out, _stop_on_signals(), speed=args.speed)
 
 
 def _report(args: argparse.Namespace) -> int:
@@ -335,6 +362,43 @@ def build_parser() -> argparse.ArgumentParser:
     daemon.add_argument("--bcu", choices=("embedded", "spawn", "external"), help="override the config's BCU mode")
     daemon.add_argument("--out", help="record directory (default: runs/<scenario or daemon>-<date>-<time>)")
     daemon.set_defaults(func=_daemon)
+
+    rep = sub.add_parser(
+        "replay", help="drive the bench with a logged brake pedal trace (CSV or CAN log)",
+        description="Replay a recorded brake input into the bench: the trace replaces the driver model's "
+                    "brake (and its accelerator, when the trace has one). Pressure traces drive the master "
+                    "cylinder directly; pedal force and travel go through the pedal, booster and master "
+                    "cylinder model. Formats, detected from the file: CSV with a time column (time_s, t_s or "
+                    "time_ms) and one brake column (master_cylinder_bar, master_cylinder_kpa, pedal_force_n, "
+                    "brake_travel_mm, brake_travel_fraction), optional accelerator and target_speed_kmh/_mps "
+                    "columns (a bench record's signals.csv works as it is); CAN logs (candump .log, Vector "
+                    ".asc and .blf, .mf4 with asammdf) with the pressure decoded through the project's DBC "
+                    "or --dbc/--signal. Without an accelerator the driver follows the scenario's schedule "
+                    "(or the trace's target speed) for traction; with neither, the car coasts. Exit codes "
+                    "as for run.")
+    rep.add_argument("trace", help="the trace file")
+    rep.add_argument("--scenario", help="scenario for vehicle, algorithm, schedule and criteria (default: the "
+                                        "trace alone on the bench config's vehicle)")
+    add_bus_arguments(rep)
+    rep.add_argument("--clock", choices=("realtime", "lockstep"), help="override the config's clock")
+    rep.add_argument("--speed", type=float, default=1.0,
+                     help="realtime: replay this many times faster than recorded (default: %(default)s)")
+    rep.add_argument("--format", choices=("csv", "candump", "asc", "blf", "mf4"), help="override the detected format")
+    rep.add_argument("--dbc", help="DBC that decodes the pressure of a CAN log (needs --signal)")
+    rep.add_argument("--signal", help="the pressure signal in --dbc, SIGNAL or MESSAGE.SIGNAL, in bar or kPa")
+    rep.add_argument("--start", type=float, help="replay from this time of the trace, in s (default: its start)")
+    rep.add_argument("--end", type=float, help="replay up to this time of the trace, in s (default: its end)")
+    rep.add_argument("--resample", choices=("zoh", "linear"), default="zoh",
+                     help="onto the plant rate: zero-order hold or linear (default: %(default)s)")
+    rep.add_argument("--max-gap", type=float, default=0.5,
+                     help="a longer gap between samples is an error, in s (default: %(default)s)")
+    rep.add_argument("--max-speed-error", type=float, default=3.0,
+                     help="without --scenario: speed error bound against the trace's target speed, km/h "
+                          "(default: %(default)s)")
+    rep.add_argument("--bcu", choices=("embedded", "spawn", "external"), help="override the config's BCU mode")
+    rep.add_argument("--algorithm", choices=("I", "II"), help="override the regen algorithm")
+    rep.add_argument("--out", help="record directory (default: runs/<scenario>-<date>-<time>)")
+    rep.set_defaults(func=_replay)
 
     report = sub.add_parser(
         "report", help="plot runs like the paper's Fig. 12/13 and summarise them in Markdown",

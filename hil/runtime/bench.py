@@ -24,6 +24,17 @@ COLUMNS = ("t_s", "target_speed_kmh", "speed_kmh", "distance_m", "accelerator", 
            "front_brake_torque_nm", "rear_brake_torque_nm", "bcu_healthy")
 
 
+@dataclass(frozen=True)
+class Pedals:
+    """A replayed trace on the plant's grid (one value per step, the last held): the brake as a
+    master cylinder pressure (bar) or a pedal force (N, through the pedal, booster and master cylinder),
+    and the accelerator (0..1) when the trace has one, else the driver model's or none."""
+
+    pressure: bool
+    brake: list[float]
+    accelerator: list[float] | None = None
+
+
 @dataclass
 class Tracking:
     """Speed error against the schedule, accumulated per plant step."""
@@ -45,7 +56,7 @@ class BenchCore:
     """
 
     def __init__(self, vehicle: VehicleConfig, bench: BenchConfig, port: CanPort, schedule: Schedule | None,
-                 soc_pct: float, grade_rad: float = 0.0) -> None:
+                 soc_pct: float, grade_rad: float = 0.0, pedals: Pedals | None = None) -> None:
         self.vehicle = vehicle
         self.dt = 1.0 / bench.plant_rate_hz
         self.steps_per_cycle = int(round(bench.can_period_s * bench.plant_rate_hz))
@@ -53,6 +64,7 @@ class BenchCore:
         self.state: PlantState = self.plant.initial_state(soc_pct)
         self.port = port
         self.schedule = schedule
+        self.pedals = pedals
         self.grade = grade_rad
         self.driver_state = driver.DriverState()
         r = bench.rig
@@ -68,6 +80,7 @@ class BenchCore:
         self.bcu_healthy = False
         self.accelerator = 0.0
         self.brake_force = 0.0
+        self.pressure_override: float | None = None
         self.target_mps = 0.0
         self.k = 0  # plant steps done
         self.cycles = 0
@@ -79,17 +92,19 @@ class BenchCore:
         return self.k * self.dt
 
     def step(self) -> None:
-        """One plant step: driver, plant, sensor."""
+        """One plant step: pedals (driver model or replayed trace), plant, sensor."""
         t = self.k * self.dt
         dp = self.vehicle.driver
         s = self.state
-        if self.schedule is not None:
+        if self.schedule is not None and (self.pedals is None or self.pedals.accelerator is None):
             self.driver_state, pedals = driver.step(dp, self.driver_state, self.schedule.preview(t, dp.preview_s),
                                                     self.schedule.accel_at(t + dp.preview_s), s.speed_mps, self.dt)
             self.accelerator, self.brake_force = pedals
+        if self.pedals is not None:
+            self._replay(self.k)
         s = self.state = self.plant.step(s, PlantInputs(
-            self.accelerator, self.brake_force, None, self.regen_request, self.valve_active, self.front_command,
-            self.pump_on, self.grade))
+            self.accelerator, self.brake_force, self.pressure_override, self.regen_request, self.valve_active,
+            self.front_command, self.pump_on, self.grade))
         self.reading = self.sensor.step(s.master_cylinder_bar, self.dt)
         self.k += 1
         if self.schedule is not None:
@@ -100,6 +115,20 @@ class BenchCore:
             tr.sum_sq_kmh2 += err * err
             if err > tr.max_kmh:
                 tr.max_kmh = err
+
+    def _replay(self, k: int) -> None:
+        """The trace owns the brake; the accelerator too when it has one (else the driver's, or none)."""
+        tr = self.pedals
+        assert tr is not None
+        i = k if k < len(tr.brake) else len(tr.brake) - 1
+        if tr.pressure:
+            self.pressure_override, self.brake_force = tr.brake[i], 0.0
+        else:
+            self.brake_force = tr.brake[i]
+        if tr.accelerator is not None:
+            self.accelerator = tr.accelerator[i]
+        elif self.schedule is None:
+            self.accelerator = 0.0  # neither trace nor schedule drives: the car coasts
 
     def send_frames(self) -> int:
         """The bench's frames of this CAN cycle (20 ms ones every other cycle), the sensor frame last:

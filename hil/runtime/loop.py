@@ -161,15 +161,18 @@ def prepare_realtime(cfg: RealtimeConfig) -> list[str]:
 
 def run_realtime(core: BenchCore, steps: int | None, cfg: RealtimeConfig, record: Recorder | None = None,
                  record_every: int = 10, stop: threading.Event | None = None,
-                 on_second: Callable[[BenchCore], None] | None = None) -> Timing:
+                 on_second: Callable[[BenchCore], None] | None = None, speed: float = 1.0) -> Timing:
     """Absolute monotonic deadlines, sleep then spin; the BCU's newest frames are applied each CAN cycle
-    without waiting for them. steps None runs until stop is set."""
+    without waiting for them. steps None runs until stop is set. speed > 1 runs the simulated clock
+    faster than the wall clock (a replay at --speed 2), < 1 slower; lateness is in wall time."""
+    if not speed > 0.0:
+        raise ValueError(f"speed must be > 0, got {speed!r}")
     timing = Timing("realtime")
-    dt = core.dt
+    dt = core.dt / speed  # the wall-clock period of one plant step
     n = core.steps_per_cycle
     clock = time.monotonic
     spin = cfg.spin_s
-    per_second = int(round(1.0 / dt))
+    per_second = int(round(1.0 / core.dt))
     t0 = clock()
     deadline = t0
     k = 0

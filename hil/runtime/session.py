@@ -26,7 +26,7 @@ from hil.io.codec import Codec
 from hil.io.config_files import load_vehicle, resolve_vehicle
 from hil.io.record import RunRecorder, read_signal_arrays
 from hil.io.schedule_files import load_schedule
-from hil.runtime import loop
+from hil.runtime import loop, replay
 from hil.runtime.bench import COLUMNS, INPUTS, MONITORED, BenchCore
 
 log = logging.getLogger("hil.session")
@@ -185,8 +185,9 @@ def judge(summary: dict[str, Any], criteria: tuple[Criterion, ...], signals: dic
 
 def run(bench: BenchConfig, scenario: ScenarioConfig | None, out_dir: Path, scenario_dir: Path | None = None,
         stop: threading.Event | None = None, then_idle: bool = False,
-        status: Callable[[BenchCore], None] | None = None) -> dict[str, Any]:
+        status: Callable[[BenchCore], None] | None = None, speed: float = 1.0) -> dict[str, Any]:
     """One run: a scenario start to end, or (scenario None / then_idle) the bench at rest until stop.
+    speed scales a realtime run's clock (2: twice as fast as real time; the plant's step stays).
 
     Returns the summary; the record directory is complete when this returns, whatever happened in the
     loop. A BCU that never answered is summary["setup_error"]; one that stopped answering a lockstep
@@ -196,11 +197,15 @@ def run(bench: BenchConfig, scenario: ScenarioConfig | None, out_dir: Path, scen
     vehicle = load_vehicle(vehicle_path)
     algorithm = scenario.algorithm if scenario and scenario.algorithm else bench.bcu.algorithm
     schedule = None
-    if scenario is not None:
+    if scenario is not None and scenario.schedule is not None:
         ref = Path(scenario.schedule)
         if ref.suffix == ".csv" and not ref.is_absolute() and scenario_dir is not None:
             ref = scenario_dir / ref  # a user's schedule sits beside the scenario file
         schedule = load_schedule(ref if ref.suffix == ".csv" else scenario.schedule)
+    trace = None  # read and checked before the record directory exists: a bad trace leaves nothing
+    if scenario is not None and scenario.driver is not None:
+        trace = replay.load(scenario.driver, scenario_dir, vehicle.plant, 1.0 / bench.plant_rate_hz)
+        schedule = schedule or trace.target
     soc = scenario.soc_initial_pct if scenario and scenario.soc_initial_pct is not None else vehicle.soc_initial_pct
     codec = Codec()
     recorder = RunRecorder(out_dir, COLUMNS, bench.record.can_log, bench.record.queue_size)
@@ -213,10 +218,10 @@ def run(bench: BenchConfig, scenario: ScenarioConfig | None, out_dir: Path, scen
                 port, bcu, iface):
             config["bus"] = iface
             grade = math.atan(scenario.grade_pct / 100.0) if scenario else 0.0
-            core = BenchCore(vehicle, bench, port, schedule, soc, grade)
+            core = BenchCore(vehicle, bench, port, schedule, soc, grade, trace.pedals if trace else None)
             steps = None
             if scenario is not None:
-                duration = scenario.duration_s or schedule.duration_s  # type: ignore[union-attr]
+                duration = scenario.duration_s or (trace.duration_s if trace else schedule.duration_s)  # type: ignore[union-attr]
                 steps = int(round(duration * bench.plant_rate_hz))
             try:
                 port.tap = None  # the CAN log starts with the run: no start-up frames at t = 0 in it
@@ -231,7 +236,7 @@ def run(bench: BenchConfig, scenario: ScenarioConfig | None, out_dir: Path, scen
                         loop.wait_for_bcu(core, bench.bcu.startup_timeout_s, stop)
                     port.tap = recorder.can
                     timing = loop.run_realtime(core, None if then_idle else steps, bench.realtime, recorder.row,
-                                               bench.record.decimation, stop, status)
+                                               bench.record.decimation, stop, status, speed)
             except loop.BcuNoReply as e:
                 error = str(e)
             summary = summarize(core, scenario, timing, port, soc, iface, error)

@@ -1,0 +1,503 @@
+"""Load a brake trace to replay from a CSV file or a CAN log, with errors that cite file and line or frame."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import math
+import os
+import re
+import struct
+import zlib
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import NamedTuple, TextIO
+
+import can
+import cantools
+import numpy as np
+from can.io.blf import BLFParseError
+
+from hil.io.codec import Codec, FrameError
+
+__all__ = ["Trace", "TraceError", "load_trace", "resample", "KINDS", "FORMATS", "TIME_COLUMNS", "BRAKE_COLUMNS",
+           "ACCELERATOR_COLUMNS", "TARGET_SPEED_COLUMNS", "DBC_PRESSURE_UNITS", "RECORD_BRAKE_COLUMN"]
+
+KINDS = ("pressure_bar", "pedal_force_n", "pedal_travel_mm", "pedal_travel_fraction")
+FORMATS = ("csv", "candump", "asc", "blf", "mf4")
+EXTENSIONS = {".csv": "csv", ".log": "candump", ".asc": "asc", ".blf": "blf", ".mf4": "mf4"}
+
+# Accepted CSV header names (after strip + lower-case): factor to the trace's unit, and for brakes the kind.
+TIME_COLUMNS: dict[str, float] = {"time_s": 1.0, "t_s": 1.0, "time_ms": 1e-3}
+BRAKE_COLUMNS: dict[str, tuple[str, float]] = {
+    "brake_travel_mm": ("pedal_travel_mm", 1.0),
+    "brake_travel_fraction": ("pedal_travel_fraction", 1.0),
+    "pedal_force_n": ("pedal_force_n", 1.0),
+    "brake_pedal_force_n": ("pedal_force_n", 1.0),  # a bench record's signals.csv
+    "master_cylinder_bar": ("pressure_bar", 1.0),
+    "master_cylinder_kpa": ("pressure_bar", 0.01),
+}
+# A bench record has the driver's force and the pressures it produced; the force is the input that
+# reproduces the run through the same pedal model, the pressures are the run's outputs.
+RECORD_BRAKE_COLUMN = "brake_pedal_force_n"
+ACCELERATOR_COLUMNS: dict[str, float] = {"accelerator": 1.0}
+TARGET_SPEED_COLUMNS: dict[str, float] = {"target_speed_kmh": 1.0 / 3.6, "target_speed_mps": 1.0}
+# A column whose name starts like this means that quantity: without an accepted unit it is an error.
+_STEMS = {"time": ("time",), "brake": ("brake", "pedal", "pressure", "master_cyl", "mc_"),
+          "accelerator": ("accelerator",), "target speed": ("target_speed",)}
+_ACCEPTED = {"time": TIME_COLUMNS, "brake": BRAKE_COLUMNS, "accelerator": ACCELERATOR_COLUMNS,
+             "target speed": TARGET_SPEED_COLUMNS}
+
+DBC_PRESSURE_UNITS: dict[str, float] = {"bar": 1.0, "kpa": 0.01}  # a user DBC signal's unit, to bar
+PROJECT_MESSAGE, PROJECT_SIGNAL = "BENCH_Sensor", "MasterCylPressure"
+_EPS_S = 1e-6  # log timestamps near 1.7e9 s carry ~0.2 us of rounding: closer than this is "at" a time
+_CANDUMP_LINE = re.compile(r"^\(\s*\d+(\.\d*)?\)\s+\S+\s+[0-9A-Fa-f]+#")
+_ASC_HEADER = re.compile(r"^(date\s|base\s|//)", re.IGNORECASE)
+
+
+class TraceError(ValueError):
+    """A trace file that cannot be replayed; the message names the file and the line or frame."""
+
+
+@dataclass(frozen=True, eq=False)
+class Trace:
+    """A brake trace on its own time base (0 at the first sample), brake in the unit of `kind`."""
+
+    source: str
+    kind: str
+    t_s: np.ndarray
+    brake: np.ndarray
+    accelerator: np.ndarray | None = None  # 0..1
+    target_speed_mps: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ValueError(f"unknown trace kind {self.kind!r} (known: {', '.join(KINDS)})")
+        for name in ("t_s", "brake", "accelerator", "target_speed_mps"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            array = np.array(value, dtype=float)  # a private copy, read-only: the trace is a value
+            array.setflags(write=False)
+            if array.shape != np.shape(self.t_s):
+                raise ValueError(f"Trace.{name}: {array.shape[0]} samples, t_s has {len(self.t_s)}")
+            object.__setattr__(self, name, array)
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t_s[-1] - self.t_s[0])
+
+
+class _Samples(NamedTuple):
+    """What a reader found, before validation: absolute times and where each sample came from."""
+
+    kind: str
+    t: np.ndarray
+    brake: np.ndarray
+    accelerator: np.ndarray | None
+    target: np.ndarray | None
+    label: Callable[[int], str]  # sample index -> "line 7" / "frame 12" / "line 13 (frame 12)"
+    brake_name: str
+
+
+def load_trace(path: str | os.PathLike[str], fmt: str | None = None, dbc: str | os.PathLike[str] | None = None,
+               signal: str | None = None, start_s: float | None = None, end_s: float | None = None,
+               max_gap_s: float = 0.5) -> Trace:
+    """Read, validate and window a trace. The window [start_s, end_s] is in seconds from the file's first
+    sample; the trace returned starts at 0.0 at the first sample inside it. CAN logs carry the pressure
+    of the project's BENCH_Sensor.MasterCylPressure, or of `signal` ("Message.Signal" or a name unique
+    in it) of the DBC file `dbc`."""
+    path = Path(path)
+    where = str(path)
+    if not max_gap_s > 0.0:
+        raise ValueError(f"max_gap_s must be > 0, got {max_gap_s!r}")
+    if not path.is_file():
+        raise TraceError(f"{where}: no such file")
+    if path.stat().st_size == 0:
+        raise TraceError(f"{where}: empty file (no samples)")
+    fmt = _format(path, fmt)
+    if fmt == "csv":
+        if dbc is not None or signal is not None:
+            raise TraceError(f"{where}: a DBC and signal apply to CAN logs only, this is a CSV file")
+        samples = _read_csv(path, where)
+    else:
+        if (dbc is None) != (signal is None):
+            raise TraceError(f"{where}: give both dbc and signal to decode another DBC's signal (or neither for "
+                             f"the project's {PROJECT_MESSAGE}.{PROJECT_SIGNAL})")
+        samples = _read_log(path, where, fmt, _decoder(dbc, signal))
+    _validate(samples, where, max_gap_s)
+    return _window(samples, where, start_s, end_s)
+
+
+def resample(trace: Trace, dt_s: float, method: str = "zoh") -> Trace:
+    """The trace on the grid 0, dt, 2 dt ... up to its last sample: zero-order hold (each grid point takes
+    the newest sample at or before it) or linear interpolation."""
+    if not (math.isfinite(dt_s) and dt_s > 0.0):
+        raise ValueError(f"dt_s must be a finite time > 0, got {dt_s!r}")
+    t = trace.t_s
+    grid = np.arange(int(math.floor((t[-1] - t[0] + _EPS_S) / dt_s)) + 1) * dt_s + t[0]
+    if method == "linear":
+        def at(y: np.ndarray) -> np.ndarray:
+            return np.interp(grid, t, y)
+    elif method == "zoh":
+        # a sample a hair after a grid point (timestamp rounding) still counts as at it
+        index = np.searchsorted(t, grid + _EPS_S, side="right") - 1
+
+        def at(y: np.ndarray) -> np.ndarray:
+            return y[index]
+    else:
+        raise ValueError(f"unknown resampling method {method!r} (known: zoh, linear)")
+    return Trace(trace.source, trace.kind, grid, at(trace.brake),
+                 None if trace.accelerator is None else at(trace.accelerator),
+                 None if trace.target_speed_mps is None else at(trace.target_speed_mps))
+
+
+# -- format ---------------------------------------------------------------------------------------------
+
+
+def _format(path: Path, fmt: str | None) -> str:
+    """The format asked for, else the one the content shows (binary signature, first line), else the
+    extension's; an extension that contradicts the content is an error."""
+    where = str(path)
+    if fmt is not None:
+        if fmt not in FORMATS:
+            raise TraceError(f"{where}: unknown format {fmt!r} (known: {', '.join(FORMATS)})")
+        return fmt
+    by_ext = EXTENSIONS.get(path.suffix.lower())
+    with open(path, "rb") as f:
+        by_content = _sniff(f.read(4096))
+    if by_ext and by_content and by_ext != by_content:
+        raise TraceError(f"{where}: the extension {path.suffix!r} means {by_ext} but the content looks like "
+                         f"{by_content}; pass the format explicitly (fmt / --format)")
+    found = by_content or by_ext
+    if found is None:
+        raise TraceError(f"{where}: unknown format: neither the extension {path.suffix!r} nor the content is one "
+                         f"of csv (.csv), candump (.log), asc (.asc), blf (.blf), mf4 (.mf4)")
+    return found
+
+
+def _sniff(head: bytes) -> str | None:
+    """The format the first bytes show, or None."""
+    if head.startswith(b"LOGG"):
+        return "blf"
+    if head.startswith(b"MDF "):
+        return "mf4"
+    if b"\0" in head:
+        return None  # binary, and not one we know
+    for line in head.decode("utf-8-sig", errors="replace").splitlines():
+        line = line.strip()
+        if not line or line.startswith("#"):
+            continue
+        if _CANDUMP_LINE.match(line):
+            return "candump"
+        if _ASC_HEADER.match(line):
+            return "asc"
+        return "csv" if "," in line else None
+    return None
+
+
+# -- CSV ------------------------------------------------------------------------------------------------
+
+
+def _read_csv(path: Path, where: str) -> _Samples:
+    """Header row, `#` comments and blank lines skipped; the columns of TIME/BRAKE/... in their units."""
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise TraceError(f"{where}: not a text file (byte {e.start} is not UTF-8)") from None
+    rows = [(n, next(csv.reader([line]))) for n, line in enumerate(text.splitlines(), start=1)
+            if line.strip() and not line.strip().startswith("#")]
+    if not rows:
+        raise TraceError(f"{where}: line 1: empty file (no samples); expected a header such as 'time_s,master_cylinder_bar'")
+    header_line, header = rows[0]
+    names = [cell.strip().lower() for cell in header]
+    _check_names(names, header, where, header_line)
+    time_col = _one(names, TIME_COLUMNS, "time", where, header_line, required=True)
+    if RECORD_BRAKE_COLUMN in names:
+        brake_col = names.index(RECORD_BRAKE_COLUMN)
+    else:
+        brake_col = _one(names, BRAKE_COLUMNS, "brake", where, header_line, required=True)
+    acc_col = _one(names, ACCELERATOR_COLUMNS, "accelerator", where, header_line)
+    target_col = _one(names, TARGET_SPEED_COLUMNS, "target speed", where, header_line)
+    if len(rows) == 1:
+        raise TraceError(f"{where}: line {header_line}: header row but no data rows (no samples)")
+    data = rows[1:]
+    lines = np.array([n for n, _ in data])
+
+    def column(col: int) -> np.ndarray:
+        return np.array([_number(cells, col, header[col].strip(), where, n) for n, cells in data])
+
+    kind, brake_factor = BRAKE_COLUMNS[names[brake_col]]
+    return _Samples(
+        kind, column(time_col) * TIME_COLUMNS[names[time_col]], column(brake_col) * brake_factor,
+        None if acc_col is None else column(acc_col),
+        None if target_col is None else column(target_col) * TARGET_SPEED_COLUMNS[names[target_col]],
+        lambda i: f"line {lines[i]}", header[brake_col].strip())
+
+
+def _check_names(names: list[str], header: list[str], where: str, line: int) -> None:
+    """Every column named like a quantity we read must carry an accepted unit; no name twice."""
+    for i, name in enumerate(names):
+        if names.index(name) != i:
+            raise TraceError(f"{where}: line {line}: column {header[i].strip()!r} appears twice")
+        for quantity, stems in _STEMS.items():
+            if name.startswith(stems) and not any(name in accepted for accepted in _ACCEPTED.values()):
+                raise TraceError(f"{where}: line {line}: column {header[i].strip()!r} looks like a {quantity} "
+                                 f"column but has no unit or an unknown one; accepted: "
+                                 f"{', '.join(_ACCEPTED[quantity])}")
+
+
+def _one(names: list[str], accepted: dict, quantity: str, where: str, line: int, required: bool = False) -> int | None:
+    """Index of the single column naming `quantity` (None if absent and optional)."""
+    found = [i for i, name in enumerate(names) if name in accepted]
+    if len(found) > 1:
+        raise TraceError(f"{where}: line {line}: several {quantity} columns "
+                         f"({', '.join(names[i] for i in found)}); give exactly one")
+    if not found:
+        if required:
+            raise TraceError(f"{where}: line {line}: no {quantity} column; accepted: {', '.join(accepted)}")
+        return None
+    return found[0]
+
+
+def _number(cells: list[str], col: int, column: str, where: str, line: int) -> float:
+    """A data cell as a float (nan/inf parse here and are rejected by validation)."""
+    if col >= len(cells):
+        raise TraceError(f"{where}: line {line}: missing {column!r} cell ({len(cells)} cells in the row)")
+    cell = cells[col].strip()
+    try:
+        return float(cell)
+    except ValueError:
+        raise TraceError(f"{where}: line {line}: {column!r} cell {cell!r} is not a number") from None
+
+
+# -- CAN logs -------------------------------------------------------------------------------------------
+
+
+class _Decoder(NamedTuple):
+    name: str  # "Message.Signal", for messages
+    frame_id: int
+    extended: bool
+    decode: Callable[[bytes], float]  # bar; NaN for the SNA value; raises ValueError for a bad frame
+
+
+def _decoder(dbc: str | os.PathLike[str] | None, signal: str | None) -> _Decoder:
+    """The project codec (length and E2E CRC checked), or cantools on a user's DBC signal."""
+    if dbc is None or signal is None:
+        codec = Codec()
+        spec = codec.spec(PROJECT_MESSAGE)
+
+        def decode_project(data: bytes) -> float:
+            return codec.decode(spec.frame_id, data).values[PROJECT_SIGNAL]
+
+        return _Decoder(f"{PROJECT_MESSAGE}.{PROJECT_SIGNAL}", spec.frame_id, False, decode_project)
+    try:
+        db = cantools.database.load_file(str(dbc))
+    except (OSError, cantools.database.UnsupportedDatabaseFormatError, ValueError) as e:
+        raise TraceError(f"{dbc}: cannot load the DBC: {e}") from None
+    message, sig = _find_signal(db, str(dbc), signal)
+    unit = (sig.unit or "").strip()
+    if unit.lower() not in DBC_PRESSURE_UNITS:
+        raise TraceError(f"{dbc}: {message.name}.{sig.name}: unit {unit or '(none)'!r} is not a pressure unit we "
+                         f"accept ({', '.join(('bar', 'kPa'))})")
+    factor = DBC_PRESSURE_UNITS[unit.lower()]
+    sna = [raw * sig.scale + sig.offset for raw, label in (sig.choices or {}).items() if str(label) == "SNA"]
+
+    def decode_user(data: bytes) -> float:
+        if len(data) != message.length:
+            raise ValueError(f"{message.name}: {len(data)} data bytes, the DBC says {message.length}")
+        x = float(message.decode(bytes(data), decode_choices=False)[sig.name])
+        return math.nan if x in sna else x * factor
+
+    return _Decoder(f"{message.name}.{sig.name}", message.frame_id, message.is_extended_frame, decode_user)
+
+
+def _find_signal(db: cantools.database.Database, where: str, signal: str):
+    """("Message", signal) of "Message.Signal" or of a signal name found in exactly one message."""
+    everything = [f"{m.name}.{s.name}" for m in db.messages for s in m.signals]
+    some = ", ".join(everything[:8]) + (" ..." if len(everything) > 8 else "")
+    if "." in signal:
+        msg_name, sig_name = signal.split(".", 1)
+        candidates = [(m, s) for m in db.messages if m.name == msg_name for s in m.signals if s.name == sig_name]
+    else:
+        candidates = [(m, s) for m in db.messages for s in m.signals if s.name == signal]
+    if not candidates:
+        raise TraceError(f"{where}: no signal {signal!r} in the DBC (it has {some or 'no signals'})")
+    if len(candidates) > 1:
+        raise TraceError(f"{where}: signal {signal!r} is in several messages "
+                         f"({', '.join(m.name for m, _ in candidates)}); give it as Message.Signal")
+    return candidates[0]
+
+
+class _Lines:
+    """A text file that counts the lines python-can's text readers take from it."""
+
+    def __init__(self, f: TextIO) -> None:
+        self._f = f
+        self.number = 0
+        self.text = ""
+
+    def __iter__(self) -> _Lines:
+        return self
+
+    def __next__(self) -> str:
+        self.text = next(self._f)
+        self.number += 1
+        return self.text
+
+    def __bool__(self) -> bool:  # ASCReader tests the file for truth
+        return True
+
+    def close(self) -> None:
+        self._f.close()
+
+
+def _frames(path: Path, where: str, fmt: str) -> Iterator[tuple[str, can.Message]]:
+    """(label, frame) of every frame in the log, in file order; errors name the line or frame."""
+    if fmt in ("candump", "asc"):
+        with open(path, encoding="utf-8") as f:
+            lines = _Lines(f)
+            reader = can.CanutilsLogReader(lines) if fmt == "candump" else can.ASCReader(lines)
+            k = 0
+            frames = iter(reader)
+            while True:
+                try:
+                    msg = next(frames)
+                except StopIteration:
+                    return
+                except UnicodeDecodeError:
+                    raise TraceError(f"{where}: line {lines.number + 1}: not UTF-8 text") from None
+                except (ValueError, IndexError):
+                    raise TraceError(f"{where}: line {lines.number}: not a {fmt} frame: "
+                                     f"{lines.text.strip()[:80]!r}") from None
+                yield f"line {lines.number} (frame {k})", msg
+                k += 1
+    if fmt == "mf4" and importlib.util.find_spec("asammdf") is None:
+        raise TraceError(f"{where}: reading MF4 needs asammdf; install the optional extra: pip install 'hil-bench[mf4]'")
+    k = 0
+    reader = None
+    try:
+        reader = can.BLFReader(str(path)) if fmt == "blf" else can.MF4Reader(str(path))
+        for msg in reader:
+            yield f"frame {k}", msg
+            k += 1
+    except (BLFParseError, struct.error, zlib.error, ValueError) as e:
+        # python-can raises these when the cut falls inside an object's or container's header
+        raise TraceError(f"{where}: truncated or corrupt {fmt.upper()} ({type(e).__name__}: {e}); "
+                         f"{_last_good(k)}") from None
+    finally:
+        if reader is not None:
+            reader.stop()
+    if fmt == "blf":
+        problem = _blf_truncation(path)
+        if problem:
+            raise TraceError(f"{where}: truncated BLF ({problem}); {_last_good(k)}")
+
+
+def _last_good(count: int) -> str:
+    return f"the last good frame is frame {count - 1}" if count else "not one complete frame"
+
+
+def _blf_truncation(path: Path) -> str | None:
+    """What shows a BLF to be cut short, which python-can's reader does not report: a size below the one
+    in the file header (written when the writer stops), or a top-level object running past the end."""
+    data = path.read_bytes()
+    if len(data) < 24:
+        return f"{len(data)} bytes, shorter than a file header"
+    header_size, file_size = struct.unpack_from("<4xL8xQ", data)
+    if file_size > header_size and len(data) < file_size:
+        return f"the header says {file_size} bytes, the file has {len(data)}"
+    pos = header_size
+    while pos + 16 <= len(data):
+        signature, _, _, obj_size, _ = struct.unpack_from("<4sHHLL", data, pos)
+        if signature != b"LOBJ" or obj_size < 16:
+            return f"no object header at byte {pos}"
+        if pos + obj_size > len(data):
+            return f"the object at byte {pos} needs {obj_size} bytes, {len(data) - pos} are left"
+        pos += obj_size + obj_size % 4  # python-can's writer pads by obj_size % 4
+    if len(data) - pos > 3:
+        return f"a partial object header at byte {pos}"
+    return None
+
+
+def _read_log(path: Path, where: str, fmt: str, decoder: _Decoder) -> _Samples:
+    """The pressure of every frame of the decoder's message, at the frame's own timestamp."""
+    t: list[float] = []
+    bar: list[float] = []
+    labels: list[str] = []
+    total = 0
+    for label, msg in _frames(path, where, fmt):
+        total += 1
+        if (msg.is_error_frame or msg.is_remote_frame or msg.arbitration_id != decoder.frame_id
+                or msg.is_extended_id != decoder.extended):
+            continue  # other messages of the bus
+        try:
+            value = decoder.decode(bytes(msg.data))
+        except (FrameError, ValueError, cantools.database.DecodeError) as e:
+            raise TraceError(f"{where}: {label}: {decoder.name} frame cannot be used: {e}") from None
+        if math.isnan(value):
+            raise TraceError(f"{where}: {label}: {decoder.name} is SNA (signal not available)")
+        t.append(float(msg.timestamp))
+        bar.append(value)
+        labels.append(label)
+    if not bar:
+        raise TraceError(f"{where}: no {decoder.name} frames (no samples; {total} frames of other messages)")
+    return _Samples("pressure_bar", np.array(t), np.array(bar), None, None, labels.__getitem__, decoder.name)
+
+
+# -- validation and window ------------------------------------------------------------------------------
+
+
+def _validate(s: _Samples, where: str, max_gap_s: float) -> None:
+    """Finite values, physical ranges, strictly increasing time without long gaps; errors name the sample."""
+    columns = [("time", s.t), (s.brake_name, s.brake), ("accelerator", s.accelerator),
+               ("target speed", s.target)]
+    for name, values in columns:
+        if values is not None and not np.all(np.isfinite(values)):
+            i = int(np.flatnonzero(~np.isfinite(values))[0])
+            raise TraceError(f"{where}: {s.label(i)}: {name} is {values[i]} (not a finite number)")
+    limits = [(s.brake_name, s.brake, 0.0, 1.0 if s.kind == "pedal_travel_fraction" else math.inf),
+              ("accelerator", s.accelerator, 0.0, 1.0), ("target speed", s.target, 0.0, math.inf)]
+    for name, values, lo, hi in limits:
+        if values is None:
+            continue
+        bad = np.flatnonzero((values < lo) | (values > hi))
+        if bad.size:
+            i = int(bad[0])
+            allowed = f"must be >= {lo:g}" if hi == math.inf else f"must be within {lo:g}..{hi:g}"
+            raise TraceError(f"{where}: {s.label(i)}: {name} {values[i]:g} {allowed}")
+    if len(s.t) < 2:
+        raise TraceError(f"{where}: {s.label(0)}: a single sample; a trace needs at least two")
+    step = np.diff(s.t)
+    back = np.flatnonzero(step <= 0.0)
+    if back.size:
+        i = int(back[0]) + 1
+        what = "repeats" if step[i - 1] == 0.0 else "is before"
+        raise TraceError(f"{where}: {s.label(i)}: time {what} the previous sample's ({s.label(i - 1)}); "
+                         f"timestamps must increase")
+    gaps = np.flatnonzero(step > max_gap_s + _EPS_S)
+    if gaps.size:
+        i = int(gaps[0]) + 1
+        raise TraceError(f"{where}: {s.label(i)}: {step[i - 1]:.6g} s after the previous sample "
+                         f"({s.label(i - 1)}), longer than the largest gap allowed ({max_gap_s:g} s)")
+
+
+def _window(s: _Samples, where: str, start_s: float | None, end_s: float | None) -> Trace:
+    """The samples within [start_s, end_s] (seconds from the first sample), on a time base from 0."""
+    rel = s.t - s.t[0]
+    duration = float(rel[-1])
+    start = 0.0 if start_s is None else float(start_s)
+    end = duration if end_s is None else float(end_s)
+    if not 0.0 <= start < duration:
+        raise TraceError(f"{where}: window start {start:g} s is outside the trace (0 to {duration:g} s)")
+    if not 0.0 < end <= duration + _EPS_S:
+        raise TraceError(f"{where}: window end {end:g} s is outside the trace (0 to {duration:g} s)")
+    if start >= end:
+        raise TraceError(f"{where}: window start {start:g} s is not before its end {end:g} s")
+    keep = (rel >= start - _EPS_S) & (rel <= end + _EPS_S)
+    if np.count_nonzero(keep) < 2:
+        raise TraceError(f"{where}: the window {start:g}-{end:g} s holds fewer than two samples")
+    t = s.t[keep]
+    return Trace(where, s.kind, t - t[0], s.brake[keep], None if s.accelerator is None else s.accelerator[keep],
+                 None if s.target is None else s.target[keep])
