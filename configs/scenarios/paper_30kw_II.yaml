@@ -1,0 +1,82 @@
+# Fig. 13 of Yeo & Kim (2002): the 30 kW motor under algorithm II. Both 30 kW scenarios replay one
+# recorded pedal trace (scripts/make_paper_pedal_trace.py: the driver model's pedals under algorithm
+# I), so the two algorithms see the same driver, as in the paper, instead of a closed-loop driver that
+# would release the pedal whenever algorithm II over-brakes.
+name: paper_30kw_II
+description: "Fig. 13: 30 kW motor, algorithm II, the recorded pedals on the paper's schedule"
+schedule: paper
+vehicle: yeo2002_30kw
+algorithm: II
+soc_initial_pct: 60.0
+duration_s: null
+grade_pct: 0.0
+max_speed_error_kmh: 25.0  # algorithm II over-brakes by design (Fig. 13a); its criteria say by how much
+driver:
+  replay: traces/paper_30kw_pedals.csv
+criteria:
+  - name: regen_exceeds_demand_in_first_braking
+    description: "first deceleration: algorithm II gives the limit torque whatever the demand (Fig. 13b)"
+    signal: regen_torque_nm
+    stat: max
+    window_s: [30.0, 52.0]
+    min: 74.5
+  - name: slows_below_target_in_first_braking
+    description: "first deceleration: the car decelerates more than the target (Fig. 13a)"
+    signal: speed_kmh
+    minus: target_speed_kmh
+    stat: min
+    window_s: [30.0, 53.0]
+    max: -5.0
+  # The paper's human driver eased off as the car over-braked, so its rear pressure stayed near zero
+  # too; the replayed pedal does not ease off, so the rear keeps the ~2 bar the pedal asks for. The
+  # front, which the BCU controls, is the part of the claim that holds as stated.
+  - name: no_front_friction_in_first_braking
+    description: "first deceleration: with the large regen the front pressure does not build up (Fig. 13d)"
+    signal: front_bar
+    stat: mean
+    window_s: [30.0, 52.0]
+    when: [{signal: regen_torque_nm, gt: 1.0}]
+    max: 0.1
+  - name: rear_stays_low_in_first_braking
+    description: "first deceleration: the rear pressure stays low, a light pedal (Fig. 13e)"
+    signal: rear_bar
+    stat: max
+    window_s: [30.0, 52.0]
+    max: 3.0
+  - name: soc_higher_than_algorithm_I
+    description: "the larger regen of algorithm II leaves a higher SOC than algorithm I (Fig. 13c)"
+    summary: soc_end
+    compare: {run: paper_30kw_I, relation: gt}
+  - name: regen_at_most_half_max
+    description: "the REGEN torque is limited to half the 30 kW motor's maximum, 75 N m (Fig. 13b)"
+    signal: regen_torque_nm
+    stat: max
+    max: 75.0
+  - name: max_regen_in_second_braking
+    description: "second deceleration: the demand exceeds the regen, both algorithms give the maximum (Fig. 13b)"
+    signal: regen_torque_nm
+    stat: max
+    window_s: [81.0, 87.5]
+    min: 74.5
+  - name: friction_added_in_second_braking
+    description: "second deceleration: friction and regen brake together, a small front pressure (Fig. 13d, e)"
+    signal: front_bar
+    stat: mean
+    window_s: [81.0, 87.5]
+    when: [{signal: regen_torque_nm, gt: 70.0}]
+    min: 1.0
+    max: 8.0
+  - name: no_regen_below_v1
+    description: "below V1 = 10 km/h the regen stops (Fig. 3b)"
+    signal: regen_torque_nm
+    stat: max
+    when: [{signal: speed_kmh, lt: 9.5}]
+    max: 0.0
+  - name: friction_at_both_axles_below_v1
+    description: "below V1 the brake pressure builds at the front as at the rear (Fig. 13d, e)"
+    signal: front_bar
+    minus: rear_bar
+    stat: mean
+    when: [{signal: speed_kmh, lt: 9.5}, {signal: speed_kmh, gt: 0.5}, {signal: master_cylinder_bar, gt: 1.0}]
+    min: -0.3
+    max: 0.3
