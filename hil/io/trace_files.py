@@ -18,6 +18,7 @@ import can
 import cantools
 import numpy as np
 from can.io.blf import BLFParseError
+from cantools.database.can import Message, Signal
 
 from hil.io.codec import Codec, FrameError
 
@@ -80,6 +81,8 @@ class Trace:
                 continue
             array = np.array(value, dtype=float)  # a private copy, read-only: the trace is a value
             array.setflags(write=False)
+            if name == "t_s" and (array.ndim != 1 or array.size == 0):
+                raise ValueError(f"Trace.t_s must be a non-empty 1-D array, got shape {array.shape}")
             if array.shape != np.shape(self.t_s):
                 raise ValueError(f"Trace.{name}: {array.shape[0]} samples, t_s has {len(self.t_s)}")
             object.__setattr__(self, name, array)
@@ -209,7 +212,8 @@ def _read_csv(path: Path, where: str) -> _Samples:
     rows = [(n, next(csv.reader([line]))) for n, line in enumerate(text.splitlines(), start=1)
             if line.strip() and not line.strip().startswith("#")]
     if not rows:
-        raise TraceError(f"{where}: line 1: empty file (no samples); expected a header such as 'time_s,master_cylinder_bar'")
+        raise TraceError(f"{where}: line 1: empty file (no samples); expected a header such as "
+                         f"'time_s,master_cylinder_bar'")
     header_line, header = rows[0]
     names = [cell.strip().lower() for cell in header]
     _check_names(names, header, where, header_line)
@@ -276,10 +280,11 @@ def _number(cells: list[str], col: int, column: str, where: str, line: int) -> f
 
 
 class _Decoder(NamedTuple):
-    name: str  # "Message.Signal", for messages
+    name: str  # "Message.Signal", for error messages
     frame_id: int
     extended: bool
-    decode: Callable[[bytes], float]  # bar; NaN for the SNA value; raises ValueError for a bad frame
+    decode: Callable[[bytes], float | None]  # bar; NaN: SNA; None: not in this frame (multiplexed); raises
+    # ValueError for a frame that must not be used
 
 
 def _decoder(dbc: str | os.PathLike[str] | None, signal: str | None) -> _Decoder:
@@ -299,22 +304,25 @@ def _decoder(dbc: str | os.PathLike[str] | None, signal: str | None) -> _Decoder
     message, sig = _find_signal(db, str(dbc), signal)
     unit = (sig.unit or "").strip()
     if unit.lower() not in DBC_PRESSURE_UNITS:
-        raise TraceError(f"{dbc}: {message.name}.{sig.name}: unit {unit or '(none)'!r} is not a pressure unit we "
-                         f"accept ({', '.join(('bar', 'kPa'))})")
+        found = f"unit {unit!r} is not a pressure unit we accept" if unit else "no unit"
+        raise TraceError(f"{dbc}: {message.name}.{sig.name}: {found}; accepted: bar, kPa")
     factor = DBC_PRESSURE_UNITS[unit.lower()]
     sna = [raw * sig.scale + sig.offset for raw, label in (sig.choices or {}).items() if str(label) == "SNA"]
 
     def decode_user(data: bytes) -> float:
         if len(data) != message.length:
             raise ValueError(f"{message.name}: {len(data)} data bytes, the DBC says {message.length}")
-        x = float(message.decode(bytes(data), decode_choices=False)[sig.name])
+        raw = message.decode(bytes(data), decode_choices=False).get(sig.name)
+        if raw is None:
+            return None  # a multiplexed frame that carries other signals
+        x = float(raw)
         return math.nan if x in sna else x * factor
 
     return _Decoder(f"{message.name}.{sig.name}", message.frame_id, message.is_extended_frame, decode_user)
 
 
-def _find_signal(db: cantools.database.Database, where: str, signal: str):
-    """("Message", signal) of "Message.Signal" or of a signal name found in exactly one message."""
+def _find_signal(db: cantools.database.Database, where: str, signal: str) -> tuple[Message, Signal]:
+    """The message and signal of "Message.Signal", or of a signal name found in exactly one message."""
     everything = [f"{m.name}.{s.name}" for m in db.messages for s in m.signals]
     some = ", ".join(everything[:8]) + (" ..." if len(everything) > 8 else "")
     if "." in signal:
@@ -353,13 +361,13 @@ class _Lines:
         self._f.close()
 
 
-def _frames(path: Path, where: str, fmt: str) -> Iterator[tuple[str, can.Message]]:
-    """(label, frame) of every frame in the log, in file order; errors name the line or frame."""
+def _frames(path: Path, where: str, fmt: str) -> Iterator[tuple[int | None, can.Message]]:
+    """(line in a text log or None, frame) of every frame in the log, in file order; errors name the
+    line or the frame (counted from 0)."""
     if fmt in ("candump", "asc"):
         with open(path, encoding="utf-8") as f:
             lines = _Lines(f)
             reader = can.CanutilsLogReader(lines) if fmt == "candump" else can.ASCReader(lines)
-            k = 0
             frames = iter(reader)
             while True:
                 try:
@@ -371,21 +379,20 @@ def _frames(path: Path, where: str, fmt: str) -> Iterator[tuple[str, can.Message
                 except (ValueError, IndexError):
                     raise TraceError(f"{where}: line {lines.number}: not a {fmt} frame: "
                                      f"{lines.text.strip()[:80]!r}") from None
-                yield f"line {lines.number} (frame {k})", msg
-                k += 1
+                yield lines.number, msg
     if fmt == "mf4" and importlib.util.find_spec("asammdf") is None:
-        raise TraceError(f"{where}: reading MF4 needs asammdf; install the optional extra: pip install 'hil-bench[mf4]'")
+        raise TraceError(f"{where}: reading MF4 needs asammdf; install the optional extra: "
+                         f"pip install 'hil-bench[mf4]'")
     k = 0
     reader = None
     try:
         reader = can.BLFReader(str(path)) if fmt == "blf" else can.MF4Reader(str(path))
         for msg in reader:
-            yield f"frame {k}", msg
+            yield None, msg
             k += 1
     except (BLFParseError, struct.error, zlib.error, ValueError) as e:
         # python-can raises these when the cut falls inside an object's or container's header
-        raise TraceError(f"{where}: truncated or corrupt {fmt.upper()} ({type(e).__name__}: {e}); "
-                         f"{_last_good(k)}") from None
+        raise TraceError(f"{where}: truncated or corrupt {fmt.upper()} (python-can: {e}); {_last_good(k)}") from None
     finally:
         if reader is not None:
             reader.stop()
@@ -425,9 +432,10 @@ def _read_log(path: Path, where: str, fmt: str, decoder: _Decoder) -> _Samples:
     """The pressure of every frame of the decoder's message, at the frame's own timestamp."""
     t: list[float] = []
     bar: list[float] = []
-    labels: list[str] = []
+    frames: list[int] = []
+    lines: list[int | None] = []
     total = 0
-    for label, msg in _frames(path, where, fmt):
+    for k, (line, msg) in enumerate(_frames(path, where, fmt)):
         total += 1
         if (msg.is_error_frame or msg.is_remote_frame or msg.arbitration_id != decoder.frame_id
                 or msg.is_extended_id != decoder.extended):
@@ -435,15 +443,23 @@ def _read_log(path: Path, where: str, fmt: str, decoder: _Decoder) -> _Samples:
         try:
             value = decoder.decode(bytes(msg.data))
         except (FrameError, ValueError, cantools.database.DecodeError) as e:
-            raise TraceError(f"{where}: {label}: {decoder.name} frame cannot be used: {e}") from None
+            raise TraceError(f"{where}: {_frame_label(k, line)}: {decoder.name} frame cannot be used: {e}") from None
+        if value is None:
+            continue
         if math.isnan(value):
-            raise TraceError(f"{where}: {label}: {decoder.name} is SNA (signal not available)")
+            raise TraceError(f"{where}: {_frame_label(k, line)}: {decoder.name} is SNA (signal not available)")
         t.append(float(msg.timestamp))
         bar.append(value)
-        labels.append(label)
+        frames.append(k)
+        lines.append(line)
     if not bar:
         raise TraceError(f"{where}: no {decoder.name} frames (no samples; {total} frames of other messages)")
-    return _Samples("pressure_bar", np.array(t), np.array(bar), None, None, labels.__getitem__, decoder.name)
+    return _Samples("pressure_bar", np.array(t), np.array(bar), None, None,
+                    lambda i: _frame_label(frames[i], lines[i]), decoder.name)
+
+
+def _frame_label(frame: int, line: int | None) -> str:
+    return f"frame {frame}" if line is None else f"line {line} (frame {frame})"
 
 
 # -- validation and window ------------------------------------------------------------------------------
