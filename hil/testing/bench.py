@@ -11,7 +11,7 @@ import subprocess
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 import yaml
@@ -63,7 +63,7 @@ class Transport:
     """The bus of one pytest process: udp_multicast in a private namespace (made on first use, removed by
     close()), a bus named on the command line, or the embedded in-process bench as the fallback."""
 
-    def __init__(self, opts: Options, worker: str, workdir: Path) -> None:
+    def __init__(self, opts: Options, worker: str, workdir: Callable[[], Path]) -> None:
         self.opts = opts
         self.worker = worker
         self.workdir = workdir
@@ -84,11 +84,10 @@ class Transport:
     def describe(self) -> str:
         o = self.opts
         if o.interface == "virtual":
-            return "embedded bench (python-can virtual bus, BCU in-process)"
+            return "the embedded bench (python-can virtual bus, BCU in-process)"
         if self.wants_netns:
-            return (f"udp_multicast in a private network namespace per worker, BCU {o.bcu}"
-                    " (embedded in-process bench where namespaces cannot be made)")
-        return f"{o.interface} {o.channel or ''}, BCU {o.bcu}".replace("  ", " ")
+            return f"bus udp_multicast in namespace {self.netns_name} (else the embedded bench), BCU {o.bcu}"
+        return f"bus {o.interface} {o.channel or '(default channel)'}, BCU {o.bcu}"
 
     def config(self) -> Path:
         """The bench YAML for this process's runs; the namespace is made here, once."""
@@ -129,8 +128,7 @@ class Transport:
         if bus is not None:
             data["bcu"]["mode"] = o.bcu
         data["clock"] = o.clock or ("realtime" if o.bcu == "external" else "lockstep")
-        self.workdir.mkdir(parents=True, exist_ok=True)
-        path = self.workdir / f"bench-{self.worker}.yaml"
+        path = self.workdir() / f"bench-{self.worker}.yaml"
         path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
         return path
 
@@ -163,7 +161,8 @@ def scenario_copy(src: Path, dest_dir: Path, changes: Mapping[str, Any]) -> Path
         data["schedule"] = _absolute(data["schedule"], src.parent)
     if isinstance(data.get("driver"), dict):
         for key in ("replay", "dbc"):
-            data["driver"][key] = _absolute(data["driver"].get(key), src.parent)
+            if key in data["driver"]:
+                data["driver"][key] = _absolute(data["driver"][key], src.parent)
     dest_dir.mkdir(parents=True, exist_ok=True)
     path = dest_dir / f"{src.stem}-changed{src.suffix}"
     k = 1
@@ -201,6 +200,7 @@ def run(transport: Transport, scenario_file: Path, scenario: ScenarioConfig, out
         runs: dict[str, RunData]) -> Record:
     """One `hil-bench run`; compare criteria are judged against `runs` (this session's earlier runs by
     scenario name), and this run is added to them."""
+    __tracebackhide__ = True  # for pytest: a BenchError shows its message, not these lines
     cmd = [*transport.prefix(), sys.executable, "-m", "hil.cli", "run", str(scenario_file.resolve()),
            "--config", str(transport.config()), "--out", str(out)]
     try:

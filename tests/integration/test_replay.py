@@ -125,3 +125,22 @@ def test_bad_traces_exit_2_and_leave_no_record(tmp_path, text, expected):
     assert r.returncode == 2, r.stdout + r.stderr
     assert str(trace) in r.stderr and expected in r.stderr
     assert not out.exists() and not out.with_name("run.partial").exists()
+
+
+def test_a_realtime_replay_at_double_speed_runs_the_whole_trace(tmp_path):
+    """--speed 2 halves the wall period of a step, never the plant's: the same steps, the same trace.
+    (How closely the wall clock is kept is measured by scripts/bench_replay.py, not asserted here.)"""
+    trace = tmp_path / "pedal.csv"
+    trace.write_text("time_s,pedal_force_n\n" + "".join(f"{k / 100:.2f},{100.0 if 50 <= k < 150 else 0.0}\n"
+                                                          for k in range(201)))
+    out = tmp_path / "run"
+    r = hil("replay", str(trace), "--config", str(ROOT / "configs/bench/embedded.yaml"), "--clock", "realtime",
+            "--speed", "2", "--out", str(out))
+    # 1: on a loaded machine the BCU thread can starve and its frozen counter is caught; not this test's point
+    assert r.returncode in (0, 1), r.stdout + r.stderr
+    timing = json.loads((out / "timing.json").read_text())
+    summary = json.loads((out / "summary.json").read_text())
+    assert timing["clock"] == "realtime" and timing["steps"] == 2010 and summary["duration_s"] == 2.01
+    s = read_signal_arrays(out / "signals.csv")
+    pressed = (s["t_s"] > 0.6) & (s["t_s"] < 1.5)
+    assert np.all(s["brake_pedal_force_n"][pressed] == 100.0) and s["master_cylinder_bar"][pressed].max() > 5.0

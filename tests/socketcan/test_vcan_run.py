@@ -13,15 +13,19 @@ import yaml
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def scenario(tmp_path: Path, seconds: float) -> Path:
-    data = yaml.safe_load((ROOT / "configs/scenarios/paper.yaml").read_text())
-    data.update(name=f"paper{seconds:g}", duration_s=seconds, max_speed_error_kmh=10.0)
+def scenario(tmp_path: Path, seconds: float | None) -> Path:
+    """paper_10kw (Fig. 12) whole with its criteria, or its first `seconds` without them."""
+    path = ROOT / "configs/scenarios/paper_10kw.yaml"
+    if seconds is None:
+        return path
+    data = yaml.safe_load(path.read_text())
+    data.update(name=f"paper{seconds:g}", duration_s=seconds, max_speed_error_kmh=10.0, criteria=[])
     path = tmp_path / "scenario.yaml"
     path.write_text(yaml.safe_dump(data))
     return path
 
 
-def run(tmp_path: Path, seconds: float, clock: str) -> tuple[subprocess.CompletedProcess, dict, Path]:
+def run(tmp_path: Path, seconds: float | None, clock: str) -> tuple[subprocess.CompletedProcess, dict, Path]:
     out = tmp_path / clock
     r = subprocess.run([sys.executable, "-m", "hil.cli", "run", str(scenario(tmp_path, seconds)), "--config",
                         str(ROOT / "configs/bench/vcan0.yaml"), "--clock", clock, "--out", str(out)],
@@ -30,13 +34,14 @@ def run(tmp_path: Path, seconds: float, clock: str) -> tuple[subprocess.Complete
     return r, summary, out
 
 
-def test_lockstep_paper_schedule_over_vcan0(tmp_path):
-    # the first 40 s: the launch, the cruise and the gentle deceleration with regen
-    r, s, out = run(tmp_path, 40.0, "lockstep")
+def test_paper_10kw_scenario_with_its_criteria_over_vcan0(tmp_path):
+    """Fig. 12 end to end over the kernel's CAN stack: every claim of the scenario holds."""
+    r, s, out = run(tmp_path, None, "lockstep")
     assert r.returncode == 0, r.stdout + r.stderr
     assert s["interface"] == "socketcan" and s["channel"] == "vcan0" and s["verdict"] == "pass"
+    assert s["criteria_verdict"] == "pass" and len(s["criteria"]) == 9
     assert s["regen_energy_wh"] > 0 and s["bcu_timeouts"] == 0 and s["dropped_records"] == 0
-    assert s["can_rx"] >= 4000  # one BCU answer per 10 ms cycle
+    assert s["can_rx"] >= 9350  # one BCU answer per 10 ms cycle
 
 
 def test_short_realtime_run_over_vcan0(tmp_path):
