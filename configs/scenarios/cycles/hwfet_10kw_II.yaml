@@ -1,0 +1,52 @@
+name: hwfet_10kw_II
+description: "EPA highway cycle (HWFET), 765 s, 16.51 km: 10 kW motor, algorithm II"
+schedule: hwfet
+vehicle: yeo2002_10kw
+algorithm: II
+soc_initial_pct: 60.0
+duration_s: null
+grade_pct: 0.0
+max_speed_error_kmh: 3
+# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# or the BCU that moves one beyond its band must update it on purpose, with the table.
+# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# or the BCU that moves one beyond its band must update it on purpose, with the table.
+criteria:
+  - name: distance
+    description: "the car covers the schedule's 16.507 km within 1 %"
+    summary: distance_km
+    min: 16.34
+    max: 16.67
+  - name: tracking
+    description: "speed error RMS within 25 % of 0.476 km/h"
+    summary: speed_error_rms_kmh
+    max: 0.595
+  - name: braking_energy
+    description: "braking at the wheels 179.7 Wh, within 3 %"
+    summary: braking_energy_wh
+    min: 174.3
+    max: 185.1
+  - name: regen_energy
+    description: "regen into the battery 36.5 Wh, within 5 %"
+    summary: regen_energy_wh
+    min: 34.66
+    max: 38.3
+  - name: fuel
+    description: "fuel 581.8 g, within 3 %"
+    summary: fuel_g
+    min: 564.4
+    max: 599.3
+  - name: soc_end
+    description: "SOC 60 -> 60.53 %, within 0.5 points"
+    summary: soc_end
+    min: 60.03
+    max: 61.03
+  - name: regen_at_most_half_max
+    description: "never above half the motor's maximum torque (Fig. 4)"
+    signal: regen_torque_nm
+    stat: max
+    max: 25
+  - name: regen_at_least_algorithm_I
+    description: "algorithm II never recovers less than algorithm I"
+    summary: regen_energy_wh
+    compare: {run: hwfet_10kw_I, relation: ge}

@@ -1,0 +1,48 @@
+name: nedc_10kw_I
+description: "NEDC (ECE R83), 1180 s, 11.01 km: 10 kW motor, algorithm I"
+schedule: nedc
+vehicle: yeo2002_10kw
+algorithm: I
+soc_initial_pct: 60.0
+duration_s: null
+grade_pct: 0.0
+max_speed_error_kmh: 3
+# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# or the BCU that moves one beyond its band must update it on purpose, with the table.
+# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# or the BCU that moves one beyond its band must update it on purpose, with the table.
+criteria:
+  - name: distance
+    description: "the car covers the schedule's 11.013 km within 1 %"
+    summary: distance_km
+    min: 10.9
+    max: 11.12
+  - name: tracking
+    description: "speed error RMS within 25 % of 0.381 km/h"
+    summary: speed_error_rms_kmh
+    max: 0.5
+  - name: braking_energy
+    description: "braking at the wheels 369.5 Wh, within 3 %"
+    summary: braking_energy_wh
+    min: 358.4
+    max: 380.6
+  - name: regen_energy
+    description: "regen into the battery 91.5 Wh, within 5 %"
+    summary: regen_energy_wh
+    min: 86.9
+    max: 96.05
+  - name: fuel
+    description: "fuel 407.8 g, within 3 %"
+    summary: fuel_g
+    min: 395.6
+    max: 420
+  - name: soc_end
+    description: "SOC 60 -> 57.06 %, within 0.5 points"
+    summary: soc_end
+    min: 56.56
+    max: 57.56
+  - name: regen_at_most_half_max
+    description: "never above half the motor's maximum torque (Fig. 4)"
+    signal: regen_torque_nm
+    stat: max
+    max: 25

@@ -1,0 +1,52 @@
+name: udds_10kw_II
+description: "EPA urban cycle (UDDS), 1369 s, 11.99 km: 10 kW motor, algorithm II"
+schedule: udds
+vehicle: yeo2002_10kw
+algorithm: II
+soc_initial_pct: 60.0
+duration_s: null
+grade_pct: 0.0
+max_speed_error_kmh: 3
+# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# or the BCU that moves one beyond its band must update it on purpose, with the table.
+# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# or the BCU that moves one beyond its band must update it on purpose, with the table.
+criteria:
+  - name: distance
+    description: "the car covers the schedule's 11.990 km within 1 %"
+    summary: distance_km
+    min: 11.87
+    max: 12.11
+  - name: tracking
+    description: "speed error RMS within 25 % of 0.481 km/h"
+    summary: speed_error_rms_kmh
+    max: 0.602
+  - name: braking_energy
+    description: "braking at the wheels 594.5 Wh, within 3 %"
+    summary: braking_energy_wh
+    min: 576.7
+    max: 612.3
+  - name: regen_energy
+    description: "regen into the battery 122.4 Wh, within 5 %"
+    summary: regen_energy_wh
+    min: 116.2
+    max: 128.5
+  - name: fuel
+    description: "fuel 442.6 g, within 3 %"
+    summary: fuel_g
+    min: 429.4
+    max: 455.9
+  - name: soc_end
+    description: "SOC 60 -> 60.06 %, within 0.5 points"
+    summary: soc_end
+    min: 59.56
+    max: 60.56
+  - name: regen_at_most_half_max
+    description: "never above half the motor's maximum torque (Fig. 4)"
+    signal: regen_torque_nm
+    stat: max
+    max: 25
+  - name: regen_at_least_algorithm_I
+    description: "algorithm II never recovers less than algorithm I"
+    summary: regen_energy_wh
+    compare: {run: udds_10kw_I, relation: ge}

@@ -1,0 +1,48 @@
+name: udds_30kw_I
+description: "EPA urban cycle (UDDS), 1369 s, 11.99 km: 30 kW motor, algorithm I"
+schedule: udds
+vehicle: yeo2002_30kw
+algorithm: I
+soc_initial_pct: 60.0
+duration_s: null
+grade_pct: 0.0
+max_speed_error_kmh: 3
+# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# or the BCU that moves one beyond its band must update it on purpose, with the table.
+# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# or the BCU that moves one beyond its band must update it on purpose, with the table.
+criteria:
+  - name: distance
+    description: "the car covers the schedule's 11.990 km within 1 %"
+    summary: distance_km
+    min: 11.87
+    max: 12.11
+  - name: tracking
+    description: "speed error RMS within 25 % of 0.418 km/h"
+    summary: speed_error_rms_kmh
+    max: 0.523
+  - name: braking_energy
+    description: "braking at the wheels 592.8 Wh, within 3 %"
+    summary: braking_energy_wh
+    min: 575
+    max: 610.6
+  - name: regen_energy
+    description: "regen into the battery 180.6 Wh, within 5 %"
+    summary: regen_energy_wh
+    min: 171.6
+    max: 189.6
+  - name: fuel
+    description: "fuel 440.2 g, within 3 %"
+    summary: fuel_g
+    min: 427
+    max: 453.4
+  - name: soc_end
+    description: "SOC 60 -> 60.15 %, within 0.5 points"
+    summary: soc_end
+    min: 59.65
+    max: 60.65
+  - name: regen_at_most_half_max
+    description: "never above half the motor's maximum torque (Fig. 4)"
+    signal: regen_torque_nm
+    stat: max
+    max: 75

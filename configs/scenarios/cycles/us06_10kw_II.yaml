@@ -1,0 +1,52 @@
+name: us06_10kw_II
+description: "EPA aggressive cycle (US06), 600 s, 12.89 km: 10 kW motor, algorithm II"
+schedule: us06
+vehicle: yeo2002_10kw
+algorithm: II
+soc_initial_pct: 60.0
+duration_s: null
+grade_pct: 0.0
+max_speed_error_kmh: 7
+# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# or the BCU that moves one beyond its band must update it on purpose, with the table.
+# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# or the BCU that moves one beyond its band must update it on purpose, with the table.
+criteria:
+  - name: distance
+    description: "the car covers the schedule's 12.888 km within 1 %"
+    summary: distance_km
+    min: 12.76
+    max: 13.02
+  - name: tracking
+    description: "speed error RMS within 25 % of 0.868 km/h"
+    summary: speed_error_rms_kmh
+    max: 1.08
+  - name: braking_energy
+    description: "braking at the wheels 598.1 Wh, within 3 %"
+    summary: braking_energy_wh
+    min: 580.1
+    max: 616
+  - name: regen_energy
+    description: "regen into the battery 95.9 Wh, within 5 %"
+    summary: regen_energy_wh
+    min: 91.08
+    max: 100.7
+  - name: fuel
+    description: "fuel 671.4 g, within 3 %"
+    summary: fuel_g
+    min: 651.3
+    max: 691.5
+  - name: soc_end
+    description: "SOC 60 -> 57.60 %, within 0.5 points"
+    summary: soc_end
+    min: 57.1
+    max: 58.1
+  - name: regen_at_most_half_max
+    description: "never above half the motor's maximum torque (Fig. 4)"
+    signal: regen_torque_nm
+    stat: max
+    max: 25
+  - name: regen_at_least_algorithm_I
+    description: "algorithm II never recovers less than algorithm I"
+    summary: regen_energy_wh
+    compare: {run: us06_10kw_I, relation: ge}

@@ -1,0 +1,52 @@
+name: wltc3b_10kw_II
+description: "WLTC class 3b, 1800 s, 23.27 km: 10 kW motor, algorithm II"
+schedule: wltc3b
+vehicle: yeo2002_10kw
+algorithm: II
+soc_initial_pct: 60.0
+duration_s: null
+grade_pct: 0.0
+max_speed_error_kmh: 4
+# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# or the BCU that moves one beyond its band must update it on purpose, with the table.
+# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# or the BCU that moves one beyond its band must update it on purpose, with the table.
+criteria:
+  - name: distance
+    description: "the car covers the schedule's 23.266 km within 1 %"
+    summary: distance_km
+    min: 23.03
+    max: 23.5
+  - name: tracking
+    description: "speed error RMS within 25 % of 0.504 km/h"
+    summary: speed_error_rms_kmh
+    max: 0.63
+  - name: braking_energy
+    description: "braking at the wheels 851.4 Wh, within 3 %"
+    summary: braking_energy_wh
+    min: 825.8
+    max: 876.9
+  - name: regen_energy
+    description: "regen into the battery 197.2 Wh, within 5 %"
+    summary: regen_energy_wh
+    min: 187.4
+    max: 207.1
+  - name: fuel
+    description: "fuel 949.3 g, within 3 %"
+    summary: fuel_g
+    min: 920.8
+    max: 977.8
+  - name: soc_end
+    description: "SOC 60 -> 53.25 %, within 0.5 points"
+    summary: soc_end
+    min: 52.75
+    max: 53.75
+  - name: regen_at_most_half_max
+    description: "never above half the motor's maximum torque (Fig. 4)"
+    signal: regen_torque_nm
+    stat: max
+    max: 25
+  - name: regen_at_least_algorithm_I
+    description: "algorithm II never recovers less than algorithm I"
+    summary: regen_energy_wh
+    compare: {run: wltc3b_10kw_I, relation: ge}
