@@ -172,6 +172,12 @@ def summarize(core: BenchCore, scenario: ScenarioConfig | None, timing: loop.Tim
     }
 
 
+def _log_from_here(port: CanPort, tap: Callable) -> None:
+    """The run starts: its frames go to the CAN log from here, and are counted from here."""
+    port.tap = tap
+    port.frames_tx = port.frames_rx = 0
+
+
 def judge(summary: dict[str, Any], criteria: tuple[Criterion, ...], signals: dict[str, Any]) -> None:
     """A scenario's criteria on the finished run: results into the summary, failures into its verdict.
     Criteria that compare with another run are left for whoever has both (the pytest plugin)."""
@@ -227,14 +233,14 @@ def run(bench: BenchConfig, scenario: ScenarioConfig | None, out_dir: Path, scen
                 port.tap = None  # the CAN log starts with the run: no start-up frames at t = 0 in it
                 if bench.clock == "lockstep":
                     loop.handshake(core, bench.bcu.startup_timeout_s, peer=bcu.peer)
-                    port.tap = recorder.can
+                    _log_from_here(port, recorder.can)
                     timing = loop.run_lockstep(core, steps or 0, bench.bcu.reply_timeout_s, recorder.row,
                                                bench.record.decimation, stop, bcu.peer)
                 else:
                     config["realtime_warnings"] = loop.prepare_realtime(bench.realtime)
                     if scenario is not None:
                         loop.wait_for_bcu(core, bench.bcu.startup_timeout_s, stop)
-                    port.tap = recorder.can
+                    _log_from_here(port, recorder.can)
                     timing = loop.run_realtime(core, None if then_idle else steps, bench.realtime, recorder.row,
                                                bench.record.decimation, stop, status, speed)
             except loop.BcuNoReply as e:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import atexit
+import itertools
 import json
 import os
 import re
@@ -59,6 +60,9 @@ class Record:
         return list(self.summary.get("failed_checks") or [])
 
 
+_sessions = itertools.count()
+
+
 class Transport:
     """The bus of one pytest process: udp_multicast in a private namespace (made on first use, removed by
     close()), a bus named on the command line, or the embedded in-process bench as the fallback."""
@@ -70,7 +74,8 @@ class Transport:
         index = int(m.group(1)) + 1 if (m := re.search(r"(\d+)$", worker)) else 0
         pid = os.getpid()
         # each worker its own namespace and, to be doubly sure, its own group and port
-        self.netns_name = f"hilp-{worker}-{pid}"
+        # (a session counter too: a pytest run in-process inside another, as pytester does, is a second one)
+        self.netns_name = f"hilp-{worker}-{pid}-{next(_sessions)}"
         self.group = f"239.75.{index % 256}.{pid % 254 + 1}"
         self.port = 43200 + index % 1000
         self.fallback_reason: str | None = None

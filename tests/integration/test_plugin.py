@@ -17,7 +17,9 @@ from hil.testing import netns
 pytest_plugins = ["pytester"]
 
 ROOT = Path(__file__).resolve().parents[2]
-PLUGIN = ("-p", "hil.pytest_plugin")
+# in-process runs find `hil` imported by this session already, which pytest's assertion rewriting of an
+# installed (entry point) plugin's package warns about; that warning is about the nesting, not the plugin
+PLUGIN = ("-p", "hil.pytest_plugin", "-W", "ignore::pytest.PytestAssertRewriteWarning")
 # the cross-process bus when this host can make namespaces, else the plugin's embedded fallback
 INTERFACE = "udp_multicast" if netns.unavailable_reason() is None else "virtual"
 
