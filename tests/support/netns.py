@@ -4,39 +4,15 @@ from __future__ import annotations
 
 import ctypes
 import os
-import shutil
-import subprocess
 import threading
 from typing import Callable, TypeVar
 
+from hil.testing.netns import create, delete, exec_prefix, unavailable_reason  # the plugin's own helper
+
+__all__ = ["call_inside", "create", "delete", "exec_prefix", "unavailable_reason"]
+
 T = TypeVar("T")
 CLONE_NEWNET = 0x40000000
-
-
-def unavailable_reason() -> str | None:
-    """Why namespaces cannot be made here, or None."""
-    if os.geteuid() != 0:
-        return "creating a network namespace needs root"
-    if shutil.which("ip") is None:
-        return "the ip command (iproute2) is not installed"
-    return None
-
-
-def create(name: str) -> None:
-    """A namespace whose loopback is up and carries all multicast (224.0.0.0/4)."""
-    for cmd in (["ip", "netns", "add", name],
-                ["ip", "netns", "exec", name, "ip", "link", "set", "lo", "up"],
-                ["ip", "netns", "exec", name, "ip", "route", "add", "224.0.0.0/4", "dev", "lo"]):
-        subprocess.run(cmd, check=True, capture_output=True, timeout=10)
-
-
-def delete(name: str) -> None:
-    subprocess.run(["ip", "netns", "del", name], capture_output=True, timeout=10)
-
-
-def exec_prefix(name: str) -> list[str]:
-    """Prepend to a command line to run it inside the namespace."""
-    return ["ip", "netns", "exec", name]
 
 
 def call_inside(name: str, fn: Callable[[], T]) -> T:
