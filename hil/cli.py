@@ -14,6 +14,7 @@ from hil.params import ConfigError
 from hil.plant.driving_schedule import BUILTIN, ScheduleError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_INTERRUPTED = 130  # SIGINT/SIGTERM before a scenario's end (128 + SIGINT, as shells report it)
 
 
 def _simulate(args: argparse.Namespace) -> int:
@@ -157,6 +158,10 @@ def _run_and_report(bench, scenario, scenario_dir, out: Path, stop, then_idle=Fa
     if summary["setup_error"]:
         print(f"hil-bench: {summary['failed_checks'][0]}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    if summary.get("interrupted"):
+        print("hil-bench: interrupted before the scenario's end (the record is complete up to the stop)",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
     return EXIT_OK if summary["verdict"] == "pass" or stop.is_set() and scenario is None else EXIT_FAILED
 
 
@@ -225,6 +230,14 @@ def _replay(args: argparse.Namespace) -> int:
 
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     trace = Path(args.trace).resolve()
+    for option, value, ok in (("--start", args.start, args.start is None or args.start >= 0),
+                              ("--end", args.end, args.end is None or args.end > (args.start or 0.0)),
+                              ("--max-gap", args.max_gap, args.max_gap > 0),
+                              ("--max-speed-error", args.max_speed_error, args.max_speed_error > 0),
+                              ("--speed", args.speed, args.speed > 0)):
+        if not ok:
+            raise ValueError(f"{option} {value:g}: must be > 0" + (" and after --start" if option == "--end" else "")
+                             if option != "--start" else f"--start {value:g}: must be >= 0")
     cfg = ReplayConfig(str(trace), args.format, args.dbc, args.signal, args.start, args.end, args.resample,
                        args.max_gap)
     if args.scenario:
@@ -235,8 +248,6 @@ def _replay(args: argparse.Namespace) -> int:
             args.max_speed_error, driver=cfg), None
     scenario = dataclasses.replace(scenario, driver=cfg, **({"algorithm": args.algorithm} if args.algorithm else {}))
     bench, _ = _bench_config(args)
-    if not args.speed > 0:
-        raise ValueError(f"--speed must be > 0, got {args.speed}")
     out = Path(args.out) if args.out else _default_out(scenario.name)
     print(f"hil-bench replay: {trace} ({scenario.name}), clock {bench.clock}"
           + (f" at {args.speed:g}x" if bench.clock == "realtime" and args.speed != 1 else ""))

@@ -57,12 +57,14 @@ def _record(core: BenchCore, record: Recorder | None, every: int) -> None:
 
 
 def handshake(core: BenchCore, timeout_s: float, reply_s: float = 0.2, needed: int = 3,
-              peer: Peer | None = None) -> None:
+              peer: Peer | None = None, stop: threading.Event | None = None) -> None:
     """Lockstep start: at rest, send cycles until the BCU has answered `needed` in a row, so it is up,
     past its start-up supervision, and every run starts from the same state."""
     end = time.monotonic() + timeout_s
     in_a_row = 0
     while in_a_row < needed:
+        if stop is not None and stop.is_set():
+            return  # the run loop sees the stop too and runs no step
         if time.monotonic() > end:
             raise BcuNoReply(f"no BCU answered the bench's frames within {timeout_s:g} s "
                              "(is it running, on the same interface and channel?)")

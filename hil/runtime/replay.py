@@ -41,10 +41,11 @@ def pedals(trace: Trace, params: PlantParams, dt_s: float, method: str) -> Pedal
 
 def load(cfg: ReplayConfig, base_dir: Path | None, params: PlantParams, dt_s: float) -> Replay:
     """Read, check and resample the trace of a scenario's `driver: {replay: ...}`; raises TraceError."""
-    path = Path(cfg.replay)
-    if not path.is_absolute() and base_dir is not None:
-        path = base_dir / path  # a scenario's trace sits beside it
-    trace = load_trace(path, cfg.format, cfg.dbc, cfg.signal, cfg.start_s, cfg.end_s, cfg.max_gap_s)
+    path, dbc = Path(cfg.replay), Path(cfg.dbc) if cfg.dbc else None
+    if base_dir is not None:  # a scenario's trace and DBC sit beside it
+        path = path if path.is_absolute() else base_dir / path
+        dbc = dbc if dbc is None or dbc.is_absolute() else base_dir / dbc
+    trace = load_trace(path, cfg.format, dbc, cfg.signal, cfg.start_s, cfg.end_s, cfg.max_gap_s)
     target = None
     if trace.target_speed_mps is not None:
         target = Schedule.from_samples(path.stem, trace.t_s, trace.target_speed_mps, f"replayed trace {path}",

@@ -24,7 +24,7 @@ from hil.io.bus import BusSettings, open_bus
 from hil.io.can_port import CanPort
 from hil.io.codec import Codec
 from hil.io.config_files import load_vehicle, resolve_vehicle
-from hil.io.record import RunRecorder, read_signal_arrays
+from hil.io.record import RecordError, RunRecorder, read_signal_arrays
 from hil.io.schedule_files import load_schedule
 from hil.runtime import loop, replay
 from hil.runtime.bench import COLUMNS, INPUTS, MONITORED, BenchCore
@@ -132,22 +132,26 @@ def _spawned_bcu(settings: BusSettings, vehicle_ref: str, algorithm: str, clock:
     return BcuHandle("spawn", halt, proc.pid)
 
 
-# every key of summary.json: what a scenario's criteria may name
-SUMMARY_KEYS = ("scenario", "clock", "interface", "channel", "duration_s", "distance_km", "traction_energy_wh",
-                "braking_energy_wh", "regen_energy_wh", "friction_energy_wh", "fuel_g", "soc_start", "soc_end",
-                "speed_error_rms_kmh", "speed_error_max_kmh", "lateness_p99_us", "overruns", "real_time_factor",
-                "can_tx", "can_rx", "e2e_errors", "bcu_timeouts", "valve_fallbacks", "pump_starts", "verdict",
-                "failed_checks", "dropped_records")
+# the numbers of summary.json: what a scenario's criteria may name
+SUMMARY_KEYS = ("duration_s", "distance_km", "traction_energy_wh", "braking_energy_wh", "regen_energy_wh",
+                "friction_energy_wh", "fuel_g", "soc_start", "soc_end", "speed_error_rms_kmh",
+                "speed_error_max_kmh", "lateness_p99_us", "overruns", "real_time_factor", "can_tx", "can_rx",
+                "e2e_errors", "bcu_timeouts", "valve_fallbacks", "pump_starts", "dropped_records")
 
 
 def summarize(core: BenchCore, scenario: ScenarioConfig | None, timing: loop.Timing, port: CanPort,
-              soc_start: float, interface: dict[str, Any], error: str | None) -> dict[str, Any]:
+              soc_start: float, interface: dict[str, Any], error: str | None,
+              planned_steps: int | None = None) -> dict[str, Any]:
     s = core.state
     report = timing.report(core.t)
     counts = port.supervisor.counts()
     checks = []
     if error:
         checks.append(error)
+    interrupted = planned_steps is not None and timing.steps < planned_steps and not error
+    if interrupted:
+        checks.append(f"stopped at t = {core.t:.2f} s of {planned_steps * core.dt:.2f} s: the scenario did not "
+                      "run to its end")
     if counts["timeout"]:
         checks.append(f"the BCU's commands timed out {counts['timeout']} times (fail-safe: no regen)")
     e2e = port.e2e_errors + counts["counter"] + counts["invalid"]
@@ -168,7 +172,7 @@ def summarize(core: BenchCore, scenario: ScenarioConfig | None, timing: loop.Tim
         "real_time_factor": report["real_time_factor"],
         "can_tx": port.frames_tx, "can_rx": port.frames_rx, "e2e_errors": e2e, "bcu_timeouts": counts["timeout"],
         "valve_fallbacks": core.valve.fallbacks, "pump_starts": core.pump.starts,
-        "verdict": "fail" if checks else "pass", "failed_checks": checks,
+        "interrupted": interrupted, "verdict": "fail" if checks else "pass", "failed_checks": checks,
     }
 
 
@@ -232,7 +236,7 @@ def run(bench: BenchConfig, scenario: ScenarioConfig | None, out_dir: Path, scen
             try:
                 port.tap = None  # the CAN log starts with the run: no start-up frames at t = 0 in it
                 if bench.clock == "lockstep":
-                    loop.handshake(core, bench.bcu.startup_timeout_s, peer=bcu.peer)
+                    loop.handshake(core, bench.bcu.startup_timeout_s, peer=bcu.peer, stop=stop)
                     _log_from_here(port, recorder.can)
                     timing = loop.run_lockstep(core, steps or 0, bench.bcu.reply_timeout_s, recorder.row,
                                                bench.record.decimation, stop, bcu.peer)
@@ -245,9 +249,15 @@ def run(bench: BenchConfig, scenario: ScenarioConfig | None, out_dir: Path, scen
                                                bench.record.decimation, stop, status, speed)
             except loop.BcuNoReply as e:
                 error = str(e)
-            summary = summarize(core, scenario, timing, port, soc, iface, error)
+            summary = summarize(core, scenario, timing, port, soc, iface, error, None if then_idle else steps)
         if scenario is not None and scenario.criteria:
-            judge(summary, scenario.criteria, read_signal_arrays(recorder.flush()))
+            try:
+                signals = read_signal_arrays(recorder.flush())
+            except RecordError:
+                signals = None  # the record is unreadable: finish() reports it, leaving the .partial directory
+            if signals is not None:
+                summary["dropped_records"] = recorder.dropped
+                judge(summary, scenario.criteria, signals)
     except BaseException:
         recorder.abandon()
         raise

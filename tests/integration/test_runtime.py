@@ -186,3 +186,20 @@ def test_bad_input_exits_2_without_a_record(tmp_path):
     assert not (tmp_path / "y").exists() and not (tmp_path / "y.partial").exists()
     r = hil("run", "paper", "--interface", "socketcan", "--channel", "nocan7", "--out", str(tmp_path / "z"))
     assert r.returncode == 2 and "nocan7" in r.stderr
+
+
+def test_a_run_stopped_before_its_end_is_no_pass(tmp_path):
+    """Ctrl-C in the middle of a scenario: the record is complete up to the stop, the verdict says the
+    scenario did not run to its end, and the exit code is 130, not a pass."""
+    out = tmp_path / "stopped"
+    proc = subprocess.Popen([sys.executable, "-m", "hil.cli", "run", "udds", "--config", str(BENCH / "embedded.yaml"),
+                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+    time.sleep(6.0)
+    assert proc.poll() is None, proc.communicate()[0]
+    proc.send_signal(signal.SIGINT)
+    output, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 130, output
+    s = summary(out)
+    assert s["interrupted"] is True and s["verdict"] == "fail" and 1.0 < s["duration_s"] < 1369.0
+    assert "did not run to its end" in s["failed_checks"][0]
+    assert read_signals(out / "signals.csv")["t_s"][-1] == pytest.approx(s["duration_s"], abs=0.011)

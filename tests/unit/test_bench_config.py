@@ -11,7 +11,7 @@ from hil.io.config_files import CONFIG_DIR, load_bench, load_scenario
 from hil.params import ConfigError
 
 BENCHES = sorted((CONFIG_DIR / "bench").glob("*.yaml"))
-SCENARIOS = sorted((CONFIG_DIR / "scenarios").glob("*.yaml"))
+SCENARIOS = sorted((CONFIG_DIR / "scenarios").rglob("*.yaml"))
 
 
 @pytest.mark.parametrize("path", BENCHES, ids=lambda p: p.stem)
@@ -50,3 +50,16 @@ def test_bad_bench_config_names_the_key(tmp_path, change, key, word):
     with pytest.raises(ConfigError) as e:
         load_bench(path)
     assert str(e.value).startswith(f"{path}: {key}: ") and word in str(e.value)
+
+
+@pytest.mark.parametrize("criterion, word", [
+    ({"name": "v", "summary": "verdict", "max": 1}, "unknown summary key 'verdict'"),  # text, not a number
+    ({"name": "s", "signal": "soc", "stat": "max", "max": 1}, "unknown signal 'soc'"),
+])
+def test_a_scenario_criterion_on_a_name_the_run_has_no_number_for_fails_at_load(tmp_path, criterion, word):
+    data = yaml.safe_load((CONFIG_DIR / "scenarios" / "paper_10kw.yaml").read_text())
+    data["criteria"] = [criterion]
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match=word):
+        load_scenario(path)
