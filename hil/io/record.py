@@ -152,17 +152,6 @@ class RunRecorder:
         return self._can_name
 
 
-def read_signals(path: str | os.PathLike[str]) -> dict[str, list[float]]:
-    """signals.csv back as columns of floats (for tests and tools); every value exactly as recorded."""
-    with open(path, encoding="utf-8") as f:
-        header = f.readline().strip().split(",")
-        cols: list[list[float]] = [[] for _ in header]
-        for line in f:
-            for col, cell in zip(cols, line.rstrip("\n").split(",")):
-                col.append(float(cell))
-    return dict(zip(header, cols))
-
-
 def read_signal_arrays(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     """signals.csv as numpy columns (numpy's C parser: a full UDDS record in well under a second)."""
     with open(path, encoding="utf-8") as f:
@@ -171,3 +160,8 @@ def read_signal_arrays(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     if data.size == 0:
         return {name: np.empty(0) for name in header}
     return {name: data[:, k] for k, name in enumerate(header)}
+
+
+def read_signals(path: str | os.PathLike[str]) -> dict[str, list[float]]:
+    """signals.csv as columns of plain floats (for tests and tools); every value exactly as recorded."""
+    return {name: column.tolist() for name, column in read_signal_arrays(path).items()}

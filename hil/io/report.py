@@ -10,7 +10,7 @@ from typing import Any, Sequence
 import numpy as np
 import yaml
 
-from hil.io.record import CONFIG_YAML, SIGNALS_CSV, SUMMARY_JSON, read_signals
+from hil.io.record import CONFIG_YAML, SIGNALS_CSV, SUMMARY_JSON, read_signal_arrays
 
 # the columns the figure needs; every one is in hil.runtime.bench.COLUMNS
 NEEDED = ("t_s", "target_speed_kmh", "speed_kmh", "motor_torque_nm", "regen_request_nm", "soc_pct",
@@ -67,15 +67,15 @@ def load_run(run_dir: Path) -> Run:
     try:
         summary = json.loads((run_dir / SUMMARY_JSON).read_text(encoding="utf-8"))
         config = yaml.safe_load((run_dir / CONFIG_YAML).read_text(encoding="utf-8")) or {}
-        raw = read_signals(run_dir / SIGNALS_CSV)
+        signals = read_signal_arrays(run_dir / SIGNALS_CSV)
     except (ValueError, yaml.YAMLError) as e:  # JSONDecodeError is a ValueError, so is a bad float
         raise ReportError(f"{run_dir}: unreadable record: {e}") from None
-    missing = [c for c in NEEDED if c not in raw]
+    missing = [c for c in NEEDED if c not in signals]
     if missing:
         raise ReportError(f"{run_dir / SIGNALS_CSV}: column(s) {', '.join(missing)} missing")
-    if len(raw["t_s"]) < 2:
+    if len(signals["t_s"]) < 2:
         raise ReportError(f"{run_dir / SIGNALS_CSV}: fewer than two samples")
-    return Run(run_dir, summary, config, {k: np.asarray(v, dtype=float) for k, v in raw.items()})
+    return Run(run_dir, summary, config, signals)
 
 
 def check_comparable(runs: Sequence[Run]) -> None:
