@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from hil.io.bus import BusError
+from hil.config import TRACE_FORMATS
 from hil.io.record import RecordError
 from hil.params import ConfigError
 from hil.plant.driving_schedule import BUILTIN, ScheduleError
@@ -70,6 +71,17 @@ def add_bus_arguments(ap: argparse.ArgumentParser) -> None:
     g.add_argument("--bitrate", type=int, help="bit rate in bit/s (default: the DBC's, 500000)")
     g.add_argument("--bus-option", type=_bus_option, action="append", default=[], metavar="KEY=VALUE",
                    help="interface-specific option passed to python-can, repeatable (e.g. port=43114)")
+
+
+def add_run_arguments(ap: argparse.ArgumentParser, clock: bool = True, algorithm: bool = True,
+                      out: str = "runs/<scenario>-<date>-<time>") -> None:
+    """The options a bench run shares across run, daemon and replay."""
+    if clock:
+        ap.add_argument("--clock", choices=("realtime", "lockstep"), help="override the config's clock")
+    ap.add_argument("--bcu", choices=("embedded", "spawn", "external"), help="override the config's BCU mode")
+    if algorithm:
+        ap.add_argument("--algorithm", choices=("I", "II"), help="override the scenario's regen algorithm")
+    ap.add_argument("--out", help=f"record directory (default: {out})")
 
 
 BENCH_DIR = Path(__file__).resolve().parents[1] / "configs" / "bench"
@@ -351,13 +363,11 @@ def build_parser() -> argparse.ArgumentParser:
         "run", help="run one scenario start to end (bench + BCU), print and record its summary",
         description="Run a scenario: the bench steps the plant and the emulated rig and exchanges frames "
                     "with a BCU (embedded by default, spawned as its own process, or external). Exit code 0: "
-                    "the run passed; 1: a check failed; 2: bad input or setup (nothing recorded as passed).")
+                    "the run passed; 1: a check failed; 2: bad input or setup (nothing recorded as passed); 130: stopped "
+                    "before the scenario's end.")
     run.add_argument("scenario", help="scenario YAML, or a name under configs/scenarios/ (udds, paper, ...)")
     add_bus_arguments(run)
-    run.add_argument("--clock", choices=("realtime", "lockstep"), help="override the config's clock")
-    run.add_argument("--bcu", choices=("embedded", "spawn", "external"), help="override the config's BCU mode")
-    run.add_argument("--algorithm", choices=("I", "II"), help="override the scenario's regen algorithm")
-    run.add_argument("--out", help="record directory (default: runs/<scenario>-<date>-<time>)")
+    add_run_arguments(run)
     run.set_defaults(func=_run)
 
     daemon = sub.add_parser(
@@ -370,8 +380,7 @@ def build_parser() -> argparse.ArgumentParser:
     daemon.add_argument("--scenario", help="scenario to run once the bench is up")
     daemon.add_argument("--then", choices=("idle", "exit"), default="exit",
                         help="after the scenario: stay up at rest, or exit (default: %(default)s)")
-    daemon.add_argument("--bcu", choices=("embedded", "spawn", "external"), help="override the config's BCU mode")
-    daemon.add_argument("--out", help="record directory (default: runs/<scenario or daemon>-<date>-<time>)")
+    add_run_arguments(daemon, clock=False, algorithm=False, out="runs/<scenario or daemon>-<date>-<time>")
     daemon.set_defaults(func=_daemon)
 
     rep = sub.add_parser(
@@ -391,10 +400,10 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--scenario", help="scenario for vehicle, algorithm, schedule and criteria (default: the "
                                         "trace alone on the bench config's vehicle)")
     add_bus_arguments(rep)
-    rep.add_argument("--clock", choices=("realtime", "lockstep"), help="override the config's clock")
+    add_run_arguments(rep)
     rep.add_argument("--speed", type=float, default=1.0,
                      help="realtime: replay this many times faster than recorded (default: %(default)s)")
-    rep.add_argument("--format", choices=("csv", "candump", "asc", "blf", "mf4"), help="override the detected format")
+    rep.add_argument("--format", choices=TRACE_FORMATS, help="override the detected format")
     rep.add_argument("--dbc", help="DBC that decodes the pressure of a CAN log (needs --signal)")
     rep.add_argument("--signal", help="the pressure signal in --dbc, SIGNAL or MESSAGE.SIGNAL, in bar or kPa")
     rep.add_argument("--start", type=float, help="replay from this time of the trace, in s (default: its start)")
@@ -406,9 +415,6 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--max-speed-error", type=float, default=3.0,
                      help="without --scenario: speed error bound against the trace's target speed, km/h "
                           "(default: %(default)s)")
-    rep.add_argument("--bcu", choices=("embedded", "spawn", "external"), help="override the config's BCU mode")
-    rep.add_argument("--algorithm", choices=("I", "II"), help="override the regen algorithm")
-    rep.add_argument("--out", help="record directory (default: runs/<scenario>-<date>-<time>)")
     rep.set_defaults(func=_replay)
 
     report = sub.add_parser(
