@@ -17,7 +17,7 @@ from hil.plant.driving_schedule import (
     paper_two_decelerations,
 )
 
-__all__ = ["load_schedule", "read_schedule_csv", "TIME_UNITS", "SPEED_UNITS"]
+__all__ = ["load_schedule", "read_schedule_csv", "csv_number", "TIME_UNITS", "SPEED_UNITS"]
 
 # Accepted header names (after strip + lower-case) and their factor to SI.
 TIME_UNITS: dict[str, float] = {"time_s": 1.0, "time_min": 60.0}
@@ -76,8 +76,8 @@ def read_schedule_csv(text: str, where: str, name: str, source: str) -> Schedule
     speed_mps: list[float] = []
     lines: list[int] = []
     for line, cells in rows[1:]:
-        time_s.append(_number(cells, time_col, header, where, line) * time_factor)
-        speed_mps.append(_number(cells, speed_col, header, where, line) * speed_factor)
+        time_s.append(csv_number(cells, time_col, header[time_col].strip(), where, line) * time_factor)
+        speed_mps.append(csv_number(cells, speed_col, header[speed_col].strip(), where, line) * speed_factor)
         lines.append(line)
     return Schedule.from_samples(name, time_s, speed_mps, source, where, line_numbers=lines)
 
@@ -117,13 +117,14 @@ def _pick(
     return matches[0], units[names[matches[0]]]
 
 
-def _number(cells: list[str], col: int, header: list[str], where: str, line: int) -> float:
-    """Cell `col` of a data row as a float (nan/inf parse here and are rejected by validation)."""
-    column = header[col].strip()
+def csv_number(cells: list[str], col: int, column: str, where: str, line: int,
+               error: type[ValueError] = ScheduleError) -> float:
+    """Cell `col` of a data row as a float (nan/inf parse here and are rejected by validation); raises
+    `error` naming the file, the line and the column."""
     if col >= len(cells):
-        raise ScheduleError(f"{where}: line {line}: missing {column!r} cell ({len(cells)} cells in the row)")
+        raise error(f"{where}: line {line}: missing {column!r} cell ({len(cells)} cells in the row)")
     cell = cells[col].strip()
     try:
         return float(cell)
     except ValueError:
-        raise ScheduleError(f"{where}: line {line}: {column!r} cell {cell!r} is not a number") from None
+        raise error(f"{where}: line {line}: {column!r} cell {cell!r} is not a number") from None

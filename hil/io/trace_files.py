@@ -21,6 +21,7 @@ from can.io.blf import BLFParseError
 from cantools.database.can import Message, Signal
 
 from hil.io.codec import Codec, FrameError
+from hil.io.schedule_files import csv_number
 
 __all__ = ["Trace", "TraceError", "load_trace", "resample", "KINDS", "FORMATS", "TIME_COLUMNS", "BRAKE_COLUMNS",
            "ACCELERATOR_COLUMNS", "TARGET_SPEED_COLUMNS", "DBC_PRESSURE_UNITS", "RECORD_BRAKE_COLUMN"]
@@ -230,7 +231,8 @@ def _read_csv(path: Path, where: str) -> _Samples:
     lines = np.array([n for n, _ in data])
 
     def column(col: int) -> np.ndarray:
-        return np.array([_number(cells, col, header[col].strip(), where, n) for n, cells in data])
+        column = header[col].strip()
+        return np.array([csv_number(cells, col, column, where, n, TraceError) for n, cells in data])
 
     kind, brake_factor = BRAKE_COLUMNS[names[brake_col]]
     return _Samples(
@@ -263,17 +265,6 @@ def _one(names: list[str], accepted: dict, quantity: str, where: str, line: int,
             raise TraceError(f"{where}: line {line}: no {quantity} column; accepted: {', '.join(accepted)}")
         return None
     return found[0]
-
-
-def _number(cells: list[str], col: int, column: str, where: str, line: int) -> float:
-    """A data cell as a float (nan/inf parse here and are rejected by validation)."""
-    if col >= len(cells):
-        raise TraceError(f"{where}: line {line}: missing {column!r} cell ({len(cells)} cells in the row)")
-    cell = cells[col].strip()
-    try:
-        return float(cell)
-    except ValueError:
-        raise TraceError(f"{where}: line {line}: {column!r} cell {cell!r} is not a number") from None
 
 
 # -- CAN logs -------------------------------------------------------------------------------------------

@@ -19,7 +19,6 @@ class Replay(NamedTuple):
     pedals: Pedals
     target: Schedule | None  # the trace's own target speed, when it has one
     duration_s: float  # from the first sample to one sample period after the last
-    source: str
 
 
 def pedals(trace: Trace, params: PlantParams, dt_s: float, method: str) -> Pedals:
@@ -52,4 +51,4 @@ def load(cfg: ReplayConfig, base_dir: Path | None, params: PlantParams, dt_s: fl
                                        str(path))
     # the last sample holds for one sample period, as every other one does
     period = float(np.median(np.diff(trace.t_s))) if len(trace.t_s) > 1 else dt_s
-    return Replay(pedals(trace, params, dt_s, cfg.resample), target, trace.duration_s + period, str(path))
+    return Replay(pedals(trace, params, dt_s, cfg.resample), target, trace.duration_s + period)
