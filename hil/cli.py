@@ -363,8 +363,8 @@ def build_parser() -> argparse.ArgumentParser:
         "run", help="run one scenario start to end (bench + BCU), print and record its summary",
         description="Run a scenario: the bench steps the plant and the emulated rig and exchanges frames "
                     "with a BCU (embedded by default, spawned as its own process, or external). Exit code 0: "
-                    "the run passed; 1: a check failed; 2: bad input or setup (nothing recorded as passed); 130: stopped "
-                    "before the scenario's end.")
+                    "the run passed; 1: a check failed; 2: bad input or setup (nothing recorded as passed); "
+                    "130: stopped before the scenario's end.")
     run.add_argument("scenario", help="scenario YAML, or a name under configs/scenarios/ (udds, paper, ...)")
     add_bus_arguments(run)
     add_run_arguments(run)

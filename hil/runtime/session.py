@@ -231,7 +231,8 @@ def run(bench: BenchConfig, scenario: ScenarioConfig | None, out_dir: Path, scen
             core = BenchCore(vehicle, bench, port, schedule, soc, grade, trace.pedals if trace else None)
             steps = None
             if scenario is not None:
-                duration = scenario.duration_s or (trace.duration_s if trace else schedule.duration_s)  # type: ignore[union-attr]
+                whole = trace.duration_s if trace else schedule.duration_s  # type: ignore[union-attr]
+                duration = scenario.duration_s or whole
                 steps = int(round(duration * bench.plant_rate_hz))
             try:
                 port.tap = None  # the CAN log starts with the run: no start-up frames at t = 0 in it
