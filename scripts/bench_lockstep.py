@@ -92,13 +92,64 @@ def budget(cycles: int = 3000) -> None:
     bcu_port.close()
 
 
+# the frames of ten lockstep cycles: bench 10 ms ones every cycle, 20 ms ones every other, the BCU's
+# command every cycle and its status every fifth (the DBC's cycle times)
+FRAME_MIX = (["BENCH_Vehicle", "BENCH_Sensor", "BCU_BrakeCmd"] * 10 + ["BENCH_Battery", "BENCH_Hydraulics"] * 5
+             + ["BCU_Status"] * 2)
+
+
+def floor(interface: str, channel: str, cycles: int = 2000) -> float:
+    """The libraries' own cost of one lockstep cycle's frames, with none of ours: cantools encode and
+    decode, the E2E CRC, python-can Message, send on one bus and recv on another. Returns us per cycle."""
+    import time
+
+    import can
+
+    from hil.io.bus import BusSettings, open_bus
+    from hil.io.codec import Codec, profile2_crc
+
+    codec = Codec()
+    frames = []
+    for name in FRAME_MIX:
+        spec = codec.spec(name)
+        values = {s.name: (s.minimum or 0.0) for s in spec.message.signals}
+        frames.append((spec, values))
+    tx = open_bus(BusSettings(interface, channel))
+    rx = open_bus(BusSettings(interface, channel))
+    clock = time.perf_counter
+    try:
+        t0 = clock()
+        for _ in range(cycles // 10):
+            for spec, values in frames:
+                data = spec.message.encode(values, strict=False)
+                data = bytes((profile2_crc(data, spec.data_ids[0]),)) + data[1:]
+                tx.send(can.Message(arbitration_id=spec.frame_id, is_extended_id=False, data=data))
+                got = rx.recv(1.0)
+                assert got is not None and got.data[0] == profile2_crc(got.data, spec.data_ids[0])
+                spec.message.decode(bytes(got.data), decode_choices=False)
+        return (clock() - t0) / (cycles // 10 * 10) * 1e6
+    finally:
+        tx.shutdown()
+        rx.shutdown()
+
+
+def print_floor(interface: str, us: float) -> None:
+    print(f"  library floor on {interface} ({len(FRAME_MIX) / 10:.1f} frames a cycle: cantools, CRC, python-can "
+          f"send/recv): {us:6.1f} us per 10 ms cycle, so at most {1e4 / us:.0f}x whatever our code does")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--scenario", default="udds")
     ap.add_argument("--budget-only", action="store_true", help="only the per-cycle time budget, no runs")
+    ap.add_argument("--floor", metavar="INTERFACE", help=argparse.SUPPRESS)  # run in the namespace by main()
     args = ap.parse_args()
+    if args.floor:
+        print_floor(args.floor, floor(args.floor, "239.74.163.9"))
+        return
     print("lockstep CAN cycle budget, measured piecewise in-process (UDDS, 10 kW car):")
     budget()
+    print_floor("virtual", floor("virtual", "floor"))
     if args.budget_only:
         return
     with tempfile.TemporaryDirectory() as tmp:
@@ -112,6 +163,8 @@ def main() -> None:
         name = f"hilbench{os.getpid()}"
         netns.create(name)
         try:
+            subprocess.run([*netns.exec_prefix(name), sys.executable, __file__, "--floor", "udp_multicast"],
+                           check=True, cwd=ROOT)
             data = yaml.safe_load((ROOT / "configs/bench/udp_multicast.yaml").read_text())
             cfg = Path(tmp) / "udp.yaml"
             cfg.write_text(yaml.safe_dump(data))

@@ -7,8 +7,10 @@ import random
 
 import pytest
 from cantools.autosar import compute_profile2_crc
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from hil.io.codec import Codec, FrameError
+from hil.io.codec import Codec, FrameError, profile2_crc
 
 CODEC = Codec()
 
@@ -90,6 +92,12 @@ def test_nan_is_sna_where_the_dbc_has_one_and_an_error_elsewhere():
                                        "CvtRatio": 1}, 0)
     with pytest.raises(ValueError, match="signal CvtRatio missing"):
         CODEC.encode("BENCH_Vehicle", {"ClutchLocked": 1, "VehicleSpeed": 1, "MotorSpeed": 0}, 0)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.binary(min_size=2, max_size=8), st.integers(0, 255))
+def test_profile2_crc_is_cantools_profile2_crc(payload, data_id):
+    assert profile2_crc(payload, data_id) == compute_profile2_crc(payload, data_id)
 
 
 def test_e2e_profile2_crc_and_counter_layout():
