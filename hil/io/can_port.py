@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-import math
 from typing import Callable, Iterable, Mapping
 
 import can
@@ -123,8 +122,7 @@ class CanPort:
                 self.e2e_errors += 1
                 self.supervisor.frame_bad(now_s, spec.name, e.kind)
                 continue
-            valid = all(_in_range(d.values[s], *spec.limits[s]) for s in spec.payload)
-            if self.supervisor.frame_ok(now_s, spec.name, d.counter, valid):
+            if self.supervisor.frame_ok(now_s, spec.name, d.counter, d.in_range):
                 self.latest[spec.name] = d
                 got.append(d)
                 if spec.name == until:
@@ -142,7 +140,3 @@ class CanPort:
     def close(self) -> None:
         self.stop_cyclic()
         self.bus.shutdown()
-
-
-def _in_range(x: float, lo: float, hi: float) -> bool:
-    return not math.isnan(x) and lo <= x <= hi

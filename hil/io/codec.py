@@ -58,6 +58,7 @@ class Decoded(NamedTuple):
     name: str
     values: dict[str, float]  # payload signals; NaN where the frame says "not available"
     counter: int | None
+    in_range: bool = True  # every value available and within its DBC [min|max] (raw codes reach past it)
 
 
 def _spec(message: Message) -> MessageSpec:
@@ -158,7 +159,15 @@ class Codec:
                 raise FrameError("crc", f"{spec.name}: E2E CRC mismatch (counter {counter})")
         raw = spec.message.decode(bytes(data), decode_choices=False)
         values = {}
+        in_range = True
         for sig in spec.payload:
             x = float(raw[sig])
-            values[sig] = math.nan if sig in spec.sna and x == spec.sna[sig] else x
-        return Decoded(spec.name, values, counter)
+            if sig in spec.sna and x == spec.sna[sig]:
+                values[sig] = math.nan
+                in_range = False
+                continue
+            values[sig] = x
+            lo, hi = spec.limits[sig]
+            if not lo <= x <= hi:
+                in_range = False
+        return Decoded(spec.name, values, counter, in_range)

@@ -130,13 +130,14 @@ def test_realtime_60_s_over_udp_multicast_reports_its_timing(netns, tmp_path):
 @pytest.mark.slow
 def test_killing_the_bcu_mid_run_falls_back_to_pass_through(netns, tmp_path):
     config, group = udp_config(tmp_path)
-    scenario = scenario_file(tmp_path, "paper", name="paper-kill")
+    # to the first stop's standstill (t = 53 s): braking enough to show pass-through, in 56 s of CI
+    scenario = scenario_file(tmp_path, "paper", name="paper-kill", duration_s=56.0)
     out = tmp_path / "kill"
     bench = subprocess.Popen([*ns.exec_prefix(netns), sys.executable, "-m", "hil.cli", "run", str(scenario),
                               "--config", str(config), "--clock", "realtime", "--out", str(out)],
                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
-    time.sleep(20.0)  # into the first deceleration's regen (t = 30 s on the schedule) is not needed:
-    # the kill at t = 20 s is before both decelerations, so all braking after it is without the BCU
+    time.sleep(15.0)  # the kill is before the first deceleration (t = 30 s on the schedule) whatever the
+    # BCU's start-up took, so all braking after it is without the BCU
     pids = subprocess.run(["pgrep", "-f", f"hil.cli bcu.*{group}"], capture_output=True, text=True).stdout.split()
     assert len(pids) == 1, pids
     os.kill(int(pids[0]), signal.SIGKILL)
@@ -144,12 +145,12 @@ def test_killing_the_bcu_mid_run_falls_back_to_pass_through(netns, tmp_path):
     assert bench.returncode == 1, output  # completed, but the verdict says what happened
     s = summary(out)
     assert s["verdict"] == "fail" and s["bcu_timeouts"] >= 1 and s["valve_fallbacks"] >= 1
-    assert s["duration_s"] == pytest.approx(93.5)
+    assert s["duration_s"] == pytest.approx(56.0)
     sig = read_signals(out / "signals.csv")
-    after = [k for k, t in enumerate(sig["t_s"]) if t > 22.0]
+    after = [k for k, t in enumerate(sig["t_s"]) if t > 17.0]
     assert all(sig["regen_request_nm"][k] == 0.0 and sig["valve_active"][k] == 0.0 for k in after)
     braking = [k for k in after if sig["master_cylinder_bar"][k] > 2.0]
-    assert len(braking) > 500  # both decelerations braked...
+    assert len(braking) > 500  # the deceleration braked...
     # ...with the front following the master cylinder (pass-through): within 1 bar but for the 10 ms
     # line lag's transients when the pedal moves fast, and the same pressure on average
     diffs = sorted(abs(sig["front_bar"][k] - sig["master_cylinder_bar"][k]) for k in braking)

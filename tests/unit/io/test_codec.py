@@ -66,7 +66,7 @@ def test_round_trip_at_range_limits_and_random_values(name):
         data = CODEC.encode(name, values, counter)
         assert len(data) == spec.length
         got = CODEC.decode(spec.frame_id, data)
-        assert got.name == name and got.counter == counter
+        assert got.name == name and got.counter == counter and got.in_range
         for sig, x in values.items():
             scale = spec.message.get_signal_by_name(sig).scale
             assert got.values[sig] == pytest.approx(x, abs=scale / 2 + 1e-9), sig  # nearest raw step
@@ -86,12 +86,24 @@ def test_out_of_range_is_clamped_never_wrapped(name):
 
 def test_nan_is_sna_where_the_dbc_has_one_and_an_error_elsewhere():
     got = CODEC.decode(0xB0, CODEC.encode("BENCH_Sensor", {"MasterCylPressure": math.nan}, 1))
-    assert math.isnan(got.values["MasterCylPressure"])
+    assert math.isnan(got.values["MasterCylPressure"]) and not got.in_range
     with pytest.raises(ValueError, match="VehicleSpeed is NaN"):
         CODEC.encode("BENCH_Vehicle", {"ClutchLocked": 1, "VehicleSpeed": math.nan, "MotorSpeed": 0,
                                        "CvtRatio": 1}, 0)
     with pytest.raises(ValueError, match="signal CvtRatio missing"):
         CODEC.encode("BENCH_Vehicle", {"ClutchLocked": 1, "VehicleSpeed": 1, "MotorSpeed": 0}, 0)
+
+
+def test_a_raw_code_past_the_dbc_range_decodes_out_of_range():
+    """Another sender (a real BCU) may put any raw code on the bus: 12 bits reach 204.75 N m, past the
+    DBC's 200 N m; the value is kept as sent, and the frame is marked for supervision to refuse."""
+    spec = CODEC.spec("BCU_BrakeCmd")
+    raw = {"BCU_BrakeCmd_CRC": 0, "BCU_BrakeCmd_Counter": 2, "EchoCounter": 0, "RegenTorqueRequest": 4095,
+           "FrontPressureRequest": 0, "ValveMode": 0}
+    data = bytearray(spec.message.encode(raw, scaling=False, strict=False))
+    data[0] = profile2_crc(data, spec.data_ids[2])
+    got = CODEC.decode(spec.frame_id, bytes(data))
+    assert got.values["RegenTorqueRequest"] == pytest.approx(204.75) and not got.in_range
 
 
 @settings(max_examples=300, deadline=None)
