@@ -134,8 +134,8 @@ def floor(interface: str, channel: str, cycles: int = 2000) -> float:
 
 
 def print_floor(interface: str, us: float) -> None:
-    print(f"  library floor on {interface} ({len(FRAME_MIX) / 10:.1f} frames a cycle: cantools, CRC, python-can "
-          f"send/recv): {us:6.1f} us per 10 ms cycle, so at most {1e4 / us:.0f}x whatever our code does")
+    print(f"  library floor on {interface} ({len(FRAME_MIX) / 10:.1f} frames a cycle through cantools, CRC and "
+          f"python-can, sent and received in turn): {us:6.1f} us per 10 ms cycle = {1e4 / us:.0f}x real time")
 
 
 def main() -> None:
