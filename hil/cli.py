@@ -59,16 +59,28 @@ def _bus_option(text: str) -> tuple[str, object]:
     return key, yaml.safe_load(value)
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {value}")
+    return value
+
+
 def add_bus_arguments(ap: argparse.ArgumentParser) -> None:
     g = ap.add_argument_group("CAN bus (python-can); these override the --config file")
-    g.add_argument("--config", help="bench configuration YAML, e.g. configs/bench/vcan0.yaml; for run and daemon "
-                                    "'auto' (the default) takes vcan0 when it is up, else the embedded bench")
+    g.add_argument("--config", help="bench configuration YAML, e.g. configs/bench/vcan0.yaml; for run, daemon "
+                                    "and replay 'auto' (the default) takes vcan0 when it is up, else the embedded "
+                                    "bench; for bcu the file's bus (default: socketcan vcan0)")
     g.add_argument("--interface",
-                   help="python-can interface: socketcan, virtual, udp_multicast, pcan, kvaser, vector, ...; "
-                        "'auto' takes python-can's own config file and environment (default: socketcan)")
+                   help="python-can interface: socketcan, udp_multicast, pcan, kvaser, vector, ...; 'auto' takes "
+                        "python-can's own config file and environment (default: the config's bus; given with "
+                        "the embedded config, the BCU is spawned on this bus)")
     g.add_argument("--channel", help="interface channel, e.g. vcan0, can0, PCAN_USBBUS1, or a multicast group "
-                                     "(default: vcan0)")
-    g.add_argument("--bitrate", type=int, help="bit rate in bit/s (default: the DBC's, 500000)")
+                                     "(default: the config's)")
+    g.add_argument("--bitrate", type=_positive_int, help="bit rate in bit/s (default: the DBC's, 500000)")
     g.add_argument("--bus-option", type=_bus_option, action="append", default=[], metavar="KEY=VALUE",
                    help="interface-specific option passed to python-can, repeatable (e.g. port=43114)")
 
@@ -111,7 +123,10 @@ def _bench_config(args: argparse.Namespace):
         path = BENCH_DIR / ("vcan0.yaml" if _vcan0_usable() else "embedded.yaml")
     bench = load_bench(path)
     if args.interface or args.channel or args.bitrate or args.bus_option:
-        base = bench.bus or BusConfig("socketcan", "vcan0", None, {})
+        if bench.bus is None and not args.interface:
+            raise ConfigError(f"{path}: the embedded bench has no bus: --channel, --bitrate and --bus-option "
+                              "need --interface too")
+        base = bench.bus or BusConfig(args.interface, "vcan0" if args.interface == "socketcan" else None, None, {})
         bus = BusConfig(args.interface or base.interface, args.channel or base.channel,
                         args.bitrate or base.bitrate, {**base.options, **dict(args.bus_option)})
         mode = "spawn" if bench.bcu.mode == "embedded" else bench.bcu.mode
@@ -160,12 +175,13 @@ def _print_summary(summary: dict) -> None:
         print(f"  {key:22s} {value}")
 
 
-def _run_and_report(bench, scenario, scenario_dir, out: Path, stop, then_idle=False, status=None,
-                    speed: float = 1.0) -> int:
+def _run_and_report(bench, scenario, scenario_dir, out: Path | None, default_name: str, stop, then_idle=False,
+                    status=None, speed: float = 1.0) -> int:
     from hil.runtime import session
 
-    summary = session.run(bench, scenario, out, scenario_dir, stop, then_idle, status, speed)
-    print(f"run record: {out}")
+    summary = session.run(bench, scenario, out or _default_out(default_name), scenario_dir, stop, then_idle, status,
+                          speed, unique_out=out is None)
+    print(f"run record: {summary['record']}")
     _print_summary(summary)
     if summary["setup_error"]:
         print(f"hil-bench: {summary['failed_checks'][0]}", file=sys.stderr)
@@ -193,6 +209,12 @@ def _default_out(name: str) -> Path:
     return Path("runs") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
 
 
+def _out(args: argparse.Namespace) -> Path | None:
+    if args.out is not None and not args.out.strip():
+        raise ValueError("--out: empty (leave it out for the default runs/<scenario>-<date>-<time>)")
+    return Path(args.out) if args.out else None
+
+
 def _run(args: argparse.Namespace) -> int:
     import logging
 
@@ -202,10 +224,9 @@ def _run(args: argparse.Namespace) -> int:
         import dataclasses
         scenario = dataclasses.replace(scenario, algorithm=args.algorithm)
     bench, _ = _bench_config(args)
-    out = Path(args.out) if args.out else _default_out(scenario.name)
     print(f"hil-bench run: {scenario.name} ({scenario.description}), clock {bench.clock}, BCU {bench.bcu.mode}"
           + (f" on {bench.bus.interface} {bench.bus.channel}" if bench.bus else " on an in-process virtual bus"))
-    return _run_and_report(bench, scenario, scenario_dir, out, _stop_on_signals())
+    return _run_and_report(bench, scenario, scenario_dir, _out(args), scenario.name, _stop_on_signals())
 
 
 def _daemon(args: argparse.Namespace) -> int:
@@ -216,7 +237,6 @@ def _daemon(args: argparse.Namespace) -> int:
     bench, _ = _bench_config(args)
     bench = dataclasses.replace(bench, clock="realtime")  # a daemon serves a live bus
     scenario, scenario_dir = _scenario(args.scenario) if args.scenario else (None, None)
-    out = Path(args.out) if args.out else _default_out(scenario.name if scenario else "daemon")
     stop = _stop_on_signals()
 
     def status(core) -> None:
@@ -226,12 +246,13 @@ def _daemon(args: argparse.Namespace) -> int:
               end="", file=sys.stderr, flush=True)
 
     where = f"{bench.bus.interface} {bench.bus.channel}" if bench.bus else "an in-process virtual bus"
-    logging.getLogger("hil.daemon").info("bench up on %s, BCU %s, %s; record %s; SIGTERM or Ctrl-C stops",
+    logging.getLogger("hil.daemon").info("bench starting on %s, BCU %s, %s; SIGTERM or Ctrl-C stops",
                                          where, bench.bcu.mode, f"scenario {scenario.name}" if scenario
-                                         else "at rest", out)
-    code = _run_and_report(bench, scenario, scenario_dir, out, stop, then_idle=scenario is None or
-                           args.then == "idle", status=status)
-    return EXIT_OK if stop.is_set() and code != EXIT_BAD_INPUT else code
+                                         else "at rest")
+    code = _run_and_report(bench, scenario, scenario_dir, _out(args), scenario.name if scenario else "daemon", stop,
+                           then_idle=scenario is None or args.then == "idle", status=status)
+    # a stop is how a daemon ends, mid-scenario too; a scenario that ran to its end and failed still says so
+    return EXIT_OK if code == EXIT_INTERRUPTED else code
 
 
 def _replay(args: argparse.Namespace) -> int:
@@ -239,17 +260,19 @@ def _replay(args: argparse.Namespace) -> int:
     import logging
 
     from hil.config import ReplayConfig, ScenarioConfig
+    from hil.runtime.loop import MAX_SPEED, MIN_SPEED
 
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     trace = Path(args.trace).resolve()
     for option, value, ok in (("--start", args.start, args.start is None or args.start >= 0),
                               ("--end", args.end, args.end is None or args.end > (args.start or 0.0)),
                               ("--max-gap", args.max_gap, args.max_gap > 0),
-                              ("--max-speed-error", args.max_speed_error, args.max_speed_error > 0),
-                              ("--speed", args.speed, args.speed > 0)):
+                              ("--max-speed-error", args.max_speed_error, args.max_speed_error > 0)):
         if not ok:
             raise ValueError(f"{option} {value:g}: must be > 0" + (" and after --start" if option == "--end" else "")
                              if option != "--start" else f"--start {value:g}: must be >= 0")
+    if not MIN_SPEED <= args.speed <= MAX_SPEED:
+        raise ValueError(f"--speed {args.speed:g}: must be within {MIN_SPEED:g}..{MAX_SPEED:g}")
     cfg = ReplayConfig(str(trace), args.format, args.dbc, args.signal, args.start, args.end, args.resample,
                        args.max_gap)
     if args.scenario:
@@ -260,10 +283,12 @@ def _replay(args: argparse.Namespace) -> int:
             args.max_speed_error, driver=cfg), None
     scenario = dataclasses.replace(scenario, driver=cfg, **({"algorithm": args.algorithm} if args.algorithm else {}))
     bench, _ = _bench_config(args)
-    out = Path(args.out) if args.out else _default_out(scenario.name)
+    if bench.clock == "lockstep" and args.speed != 1.0:
+        raise ValueError(f"--speed {args.speed:g}: applies to --clock realtime (lockstep runs as fast as it can)")
     print(f"hil-bench replay: {trace} ({scenario.name}), clock {bench.clock}"
           + (f" at {args.speed:g}x" if bench.clock == "realtime" and args.speed != 1 else ""))
-    return _run_and_report(bench, scenario, scenario_dir, out, _stop_on_signals(), speed=args.speed)
+    return _run_and_report(bench, scenario, scenario_dir, _out(args), scenario.name, _stop_on_signals(),
+                           speed=args.speed)
 
 
 def _report(args: argparse.Namespace) -> int:
@@ -295,7 +320,11 @@ def _bcu(args: argparse.Namespace) -> int:
     bench, settings = _resolve(args, codec.bitrate)
     cfg = load_vehicle(args.vehicle or (bench.vehicle if bench else "yeo2002_10kw"))
     algorithm = args.algorithm or (bench.bcu.algorithm if bench else "I")
-    timeout_cycles = args.timeout_cycles or (bench.bcu.timeout_cycles if bench else 5.0)
+    timeout_cycles = args.timeout_cycles if args.timeout_cycles is not None else (
+        bench.bcu.timeout_cycles if bench else 5.0)
+    if not timeout_cycles > 1:
+        raise ValueError(f"--timeout-cycles {timeout_cycles:g}: must exceed 1 (cycle times without a valid frame "
+                         "before the BCU goes fail-safe)")
     try:
         bus = open_bus(settings)
     except BusError as e:
@@ -379,7 +408,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_bus_arguments(daemon)
     daemon.add_argument("--scenario", help="scenario to run once the bench is up")
     daemon.add_argument("--then", choices=("idle", "exit"), default="exit",
-                        help="after the scenario: stay up at rest, or exit (default: %(default)s)")
+                        help="after the scenario: stay up at rest until stopped (the scenario's summary and verdict "
+                             "are taken at its end), or exit (default: %(default)s)")
     add_run_arguments(daemon, clock=False, algorithm=False, out="runs/<scenario or daemon>-<date>-<time>")
     daemon.set_defaults(func=_daemon)
 
@@ -402,7 +432,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_bus_arguments(rep)
     add_run_arguments(rep)
     rep.add_argument("--speed", type=float, default=1.0,
-                     help="realtime: replay this many times faster than recorded (default: %(default)s)")
+                     help="realtime: replay this many times faster than recorded, 0.01 to 100 (default: "
+                          "%(default)s)")
     rep.add_argument("--format", choices=TRACE_FORMATS, help="override the detected format")
     rep.add_argument("--dbc", help="DBC that decodes the pressure of a CAN log (needs --signal)")
     rep.add_argument("--signal", help="the pressure signal in --dbc, SIGNAL or MESSAGE.SIGNAL, in bar or kPa")
@@ -435,6 +466,11 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
+    except BrokenPipeError:  # `hil-bench simulate | head`: the reader has gone, which is no error
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit's flush
+        return EXIT_OK
     except (ConfigError, ScheduleError, ValueError, BusError, RecordError) as e:
         print(f"hil-bench: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -93,8 +93,16 @@ class BenchConfig:
         steps = self.can_period_s * self.plant_rate_hz
         require(abs(steps - round(steps)) < 1e-9 and round(steps) >= 1, "can_period_s",
                 f"must be a whole number of plant steps (1/{self.plant_rate_hz:g} s), got {self.can_period_s}")
-        require((self.bus is None) == (self.bcu.mode == "embedded"), "bcu.mode",
-                "embedded needs bus: null (its own in-process bus); spawn and external need a bus")
+        if self.bcu.mode == "embedded":
+            require(self.bus is None, "bcu.mode",
+                    "embedded runs the BCU on the bench's own in-process bus: it needs bus: null")
+        else:
+            require(self.bus is not None, "bcu.mode",
+                    f"{self.bcu.mode} needs a bus both processes reach (a bus: section, or --interface and "
+                    "--channel; e.g. configs/bench/udp_multicast.yaml or vcan0.yaml)")
+            require(self.bus is None or self.bus.interface != "virtual", "bus.interface",
+                    f"python-can's virtual bus does not leave its process: a {self.bcu.mode} BCU cannot reach it "
+                    "(use bcu: embedded with bus: null, or udp_multicast or socketcan)")
 
 
 TRACE_FORMATS = ("csv", "candump", "asc", "blf", "mf4")
@@ -128,15 +136,20 @@ class ReplayConfig:
 @dataclass(frozen=True)
 class ScenarioConfig:
     name: str = param("scenario name, used in the record")
-    description: str = param("what the scenario shows")
+    description: str = param("what the scenario shows", default="", optional=True)
     schedule: str | None = param("builtin schedule (udds, hwfet, us06, wltc3b, nedc, paper) or a CSV path "
-                                 "relative to the scenario file (null: a replayed trace's target speed, if any)")
-    vehicle: str | None = param("vehicle parameter set (null: the bench config's)")
-    algorithm: str | None = param("BCU algorithm for this scenario (null: the bench config's)")
-    soc_initial_pct: float | None = param("battery SOC at the start (null: the vehicle's)", ge=0, le=100)
-    duration_s: float | None = param("how long to run (null: the whole schedule)", gt=0)
-    grade_pct: float = param("road grade", ge=-30, le=30)
-    max_speed_error_kmh: float = param("the run fails when the speed error exceeds this", gt=0)
+                                 "relative to the scenario file (null: a replayed trace's target speed, if any)",
+                                 default=None, optional=True)
+    vehicle: str | None = param("vehicle parameter set (null: the bench config's)", default=None, optional=True)
+    algorithm: str | None = param("BCU algorithm for this scenario (null: the bench config's)", default=None,
+                                  optional=True)
+    soc_initial_pct: float | None = param("battery SOC at the start (null: the vehicle's)", ge=0, le=100,
+                                          default=None, optional=True)
+    duration_s: float | None = param("how long to run (null: the whole schedule)", gt=0, default=None,
+                                     optional=True)
+    grade_pct: float = param("road grade", ge=-30, le=30, default=0.0, optional=True)
+    max_speed_error_kmh: float = param("the run fails when the speed error exceeds this", gt=0, default=3.0,
+                                       optional=True)
     driver: ReplayConfig | None = param("replay a logged pedal trace instead of the driver model's pedals "
                                         "(null: the driver model)", default=None, optional=True)
     # parsed by hil.criteria against the recorded signals and summary keys (config_files.load_scenario)

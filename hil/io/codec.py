@@ -97,7 +97,12 @@ class Codec:
 
     def __init__(self, dbc: str | Path = DEFAULT_DBC) -> None:
         self.path = Path(dbc)
-        self.db = cantools.database.load_file(str(self.path))  # strict: overlapping signals are an error
+        if not self.path.is_file():
+            raise ValueError(f"{self.path}: no such DBC file")
+        try:
+            self.db = cantools.database.load_file(str(self.path))  # strict: overlapping signals are an error
+        except (cantools.database.Error, UnicodeDecodeError) as e:
+            raise ValueError(f"{self.path}: not a DBC file cantools can load: {e}") from None
         self._by_name = {m.name: _spec(m) for m in self.db.messages}
         self._by_id = {s.frame_id: s for s in self._by_name.values()}
         baud = self.db.dbc.attributes.get("Baudrate") if self.db.dbc is not None else None

@@ -12,6 +12,7 @@ import yaml
 from hil.config import (BenchConfig, ScenarioConfig, VehicleConfig, bench_from_mapping, scenario_from_mapping,
                         vehicle_from_mapping)
 from hil.params import ConfigError
+from hil.plant.driving_schedule import BUILTIN
 
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs"
 
@@ -43,6 +44,8 @@ def read_yaml(path: str | os.PathLike[str]) -> object:
         text = Path(path).read_text(encoding="utf-8")
     except OSError as e:
         raise ConfigError(f"{path}: cannot read: {e.strerror}") from None
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{path}: not a text (UTF-8) file: byte {e.start} is 0x{e.object[e.start]:02x}") from None
     try:
         return yaml.load(text, Loader=_Loader)  # a SafeLoader: no python tags
     except yaml.YAMLError as e:
@@ -83,4 +86,12 @@ def load_scenario(path: str | os.PathLike[str]) -> ScenarioConfig:
     data = read_yaml(path)
     criteria = data.pop("criteria", None) if isinstance(data, dict) else None
     scenario = scenario_from_mapping(data, str(path))
+    try:  # names that resolve only at run time are checked now, with the file named
+        if scenario.vehicle is not None:
+            resolve_vehicle(scenario.vehicle)
+    except ConfigError as e:
+        raise ConfigError(f"{path}: vehicle: {e}") from None
+    if scenario.schedule is not None and Path(scenario.schedule).suffix != ".csv" and scenario.schedule not in BUILTIN:
+        raise ConfigError(f"{path}: schedule: {scenario.schedule!r} is neither a builtin ({', '.join(BUILTIN)}) "
+                          "nor a .csv file")
     return dataclasses.replace(scenario, criteria=parse_criteria(criteria, str(path), COLUMNS, SUMMARY_KEYS))

@@ -39,17 +39,10 @@ class RunRecorder:
     """
 
     def __init__(self, out_dir: str | os.PathLike[str], columns: Sequence[str], can_log: str = "blf",
-                 queue_size: int = 100_000) -> None:
-        self.out = Path(out_dir)
-        if self.out.exists() and any(self.out.iterdir()):
-            raise RecordError(f"{self.out}: exists and is not empty (choose another --out)")
-        self.partial = self.out.with_name(self.out.name + ".partial")
-        if self.partial.exists():
-            shutil.rmtree(self.partial)  # left by a crashed run of the same name
-        try:
-            self.partial.mkdir(parents=True)
-        except OSError as e:
-            raise RecordError(f"{self.partial}: cannot create: {e.strerror}") from None
+                 queue_size: int = 100_000, unique: bool = False) -> None:
+        """unique: a name already taken gets -2, -3, ... (default names, which two runs started in the
+        same second share); otherwise it is an error."""
+        self.out, self.partial = self._claim(Path(out_dir), unique)
         self.columns = tuple(columns)
         self.dropped = 0
         self.rows = 0
@@ -64,6 +57,31 @@ class RunRecorder:
         self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._write, name="hil-record", daemon=True)
         self._thread.start()
+
+    @staticmethod
+    def _claim(out: Path, unique: bool) -> tuple[Path, Path]:
+        """Create <out>.partial/ exclusively (mkdir is atomic: of two runs, one wins), never reusing a
+        directory another run is writing or a crashed one left for inspection."""
+        for k in range(1, 1000):
+            path = out if k == 1 else out.with_name(f"{out.name}-{k}")
+            partial = path.with_name(path.name + ".partial")
+            if path.exists() and not path.is_dir():
+                raise RecordError(f"{path}: is a file, not a record directory (choose another --out)")
+            if path.exists() and any(path.iterdir()):
+                if unique:
+                    continue
+                raise RecordError(f"{path}: exists and is not empty (choose another --out)")
+            try:
+                partial.mkdir(parents=True)
+            except FileExistsError:
+                if unique:
+                    continue
+                raise RecordError(f"{partial}: exists: a run is writing there, or one crashed there (look at it, "
+                                  "remove it, or choose another --out)") from None
+            except OSError as e:
+                raise RecordError(f"{partial}: cannot create: {e.strerror}") from None
+            return path, partial
+        raise RecordError(f"{out}: 999 records of this name already")
 
     # -- the loop's side: never blocks ---------------------------------------------------------------
 

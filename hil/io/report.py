@@ -195,9 +195,12 @@ def write_report(run_dirs: Sequence[Path], out_dir: Path, title: str | None = No
     check_comparable(runs)
     title = title or f"hil-bench: {runs[0].scenario} ({len(runs)} run{'s' if len(runs) > 1 else ''})"
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     fig_path = out_dir / f"fig_{runs[0].scenario}.png"
-    _figure(runs, fig_path, title)
     md_path = out_dir / "report.md"
-    md_path.write_text(_markdown(runs, [fig_path], title), encoding="utf-8")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        _figure(runs, fig_path, title)
+        md_path.write_text(_markdown(runs, [fig_path], title), encoding="utf-8")
+    except OSError as e:
+        raise ReportError(f"{e.filename or out_dir}: cannot write the report: {e.strerror}") from None
     return [fig_path, md_path]

@@ -376,12 +376,17 @@ def _frames(path: Path, where: str, fmt: str) -> Iterator[tuple[int | None, can.
                          f"pip install 'hil-bench[mf4]'")
     k = 0
     reader = None
+    corrupt: tuple[type[BaseException], ...] = (BLFParseError, struct.error, zlib.error, ValueError)
+    if fmt == "mf4":
+        from asammdf.blocks.utils import MdfException  # not a file asammdf can read
+
+        corrupt += (MdfException,)
     try:
         reader = can.BLFReader(str(path)) if fmt == "blf" else can.MF4Reader(str(path))
         for msg in reader:
             yield None, msg
             k += 1
-    except (BLFParseError, struct.error, zlib.error, ValueError) as e:
+    except corrupt as e:
         # python-can raises these when the cut falls inside an object's or container's header
         raise TraceError(f"{where}: truncated or corrupt {fmt.upper()} (python-can: {e}); {_last_good(k)}") from None
     finally:

@@ -116,6 +116,14 @@ class BenchCore:
             if err > tr.max_kmh:
                 tr.max_kmh = err
 
+    def come_to_rest(self) -> None:
+        """From now on the driver model brakes the car to a standstill and holds it there (a daemon idling
+        after its scenario): no schedule ahead, no trace."""
+        self.schedule = Schedule.from_samples("rest", (0.0, 1.0), (0.0, 0.0), "the bench at rest",
+                                              where="BenchCore.come_to_rest")
+        self.pedals = None
+        self.pressure_override = None
+
     def _replay(self, k: int) -> None:
         """The trace owns the brake; the accelerator too when it has one (else the driver's, or none)."""
         tr = self.pedals

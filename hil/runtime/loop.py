@@ -45,6 +45,8 @@ class Timing:
                 "skipped_steps": self.skipped_steps}
 
 
+MIN_SPEED, MAX_SPEED = 0.01, 100.0  # realtime clock scaling a run may ask for
+
 Recorder = Callable[[tuple[float, ...]], None]
 # lockstep with the BCU in this process: its cycle, run in the loop's thread right after the bench's
 # frames (the two strictly alternate, so a thread would add only its hand-over, ~50 us a cycle)
@@ -167,8 +169,8 @@ def run_realtime(core: BenchCore, steps: int | None, cfg: RealtimeConfig, record
     """Absolute monotonic deadlines, sleep then spin; the BCU's newest frames are applied each CAN cycle
     without waiting for them. steps None runs until stop is set. speed > 1 runs the simulated clock
     faster than the wall clock (a replay at --speed 2), < 1 slower; lateness is in wall time."""
-    if not speed > 0.0:
-        raise ValueError(f"speed must be > 0, got {speed!r}")
+    if not MIN_SPEED <= speed <= MAX_SPEED:  # NaN fails too; below the minimum a step sleeps for minutes
+        raise ValueError(f"speed must be within {MIN_SPEED:g}..{MAX_SPEED:g}, got {speed!r}")
     timing = Timing("realtime")
     dt = core.dt / speed  # the wall-clock period of one plant step
     n = core.steps_per_cycle

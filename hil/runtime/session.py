@@ -15,6 +15,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
+import numpy as np
+
 from hil.bcu.node import INPUTS as BCU_INPUTS
 from hil.bcu.node import BcuNode, geometry
 from hil.config import BenchConfig, ScenarioConfig, VehicleConfig
@@ -26,6 +28,7 @@ from hil.io.codec import Codec
 from hil.io.config_files import load_vehicle, resolve_vehicle
 from hil.io.record import RecordError, RunRecorder, read_signal_arrays
 from hil.io.schedule_files import load_schedule
+from hil.params import ConfigError
 from hil.runtime import loop, replay
 from hil.runtime.bench import COLUMNS, INPUTS, MONITORED, BenchCore
 
@@ -195,7 +198,8 @@ def judge(summary: dict[str, Any], criteria: tuple[Criterion, ...], signals: dic
 
 def run(bench: BenchConfig, scenario: ScenarioConfig | None, out_dir: Path, scenario_dir: Path | None = None,
         stop: threading.Event | None = None, then_idle: bool = False,
-        status: Callable[[BenchCore], None] | None = None, speed: float = 1.0) -> dict[str, Any]:
+        status: Callable[[BenchCore], None] | None = None, speed: float = 1.0,
+        unique_out: bool = False) -> dict[str, Any]:
     """One run: a scenario start to end, or (scenario None / then_idle) the bench at rest until stop.
     speed scales a realtime run's clock (2: twice as fast as real time; the plant's step stays).
 
@@ -217,12 +221,17 @@ def run(bench: BenchConfig, scenario: ScenarioConfig | None, out_dir: Path, scen
         trace = replay.load(scenario.driver, scenario_dir, vehicle.plant, 1.0 / bench.plant_rate_hz)
         schedule = schedule or trace.target
     soc = scenario.soc_initial_pct if scenario and scenario.soc_initial_pct is not None else vehicle.soc_initial_pct
+    bp = vehicle.plant.battery
+    if not bp.soc_min_pct <= soc <= bp.soc_max_pct:
+        raise ConfigError(f"scenario {scenario.name if scenario else ''}: soc_initial_pct {soc:g} is outside the "
+                          f"usable range of {vehicle_path.name}'s battery ({bp.soc_min_pct:g}-{bp.soc_max_pct:g} %)")
     codec = Codec()
-    recorder = RunRecorder(out_dir, COLUMNS, bench.record.can_log, bench.record.queue_size)
+    recorder = RunRecorder(out_dir, COLUMNS, bench.record.can_log, bench.record.queue_size, unique_out)
     config = {"bench": dataclasses.asdict(bench), "scenario": dataclasses.asdict(scenario) if scenario else None,
               "vehicle": str(vehicle_path), "algorithm": algorithm, "dbc": str(codec.path)}
     error = None
     timing = loop.Timing(bench.clock)
+    idle_timing = None
     try:
         with bench_port(bench, vehicle, str(vehicle_path), algorithm, bench.clock, codec, recorder.can) as (
                 port, bcu, iface):
@@ -246,24 +255,37 @@ def run(bench: BenchConfig, scenario: ScenarioConfig | None, out_dir: Path, scen
                     if scenario is not None:
                         loop.wait_for_bcu(core, bench.bcu.startup_timeout_s, stop)
                     _log_from_here(port, recorder.can)
-                    timing = loop.run_realtime(core, None if then_idle else steps, bench.realtime, recorder.row,
+                    timing = loop.run_realtime(core, steps, bench.realtime, recorder.row,
                                                bench.record.decimation, stop, status, speed)
             except loop.BcuNoReply as e:
                 error = str(e)
-            summary = summarize(core, scenario, timing, port, soc, iface, error, None if then_idle else steps)
+            # the scenario's result is taken at its end; with then_idle the bench then stays at rest until stop
+            summary = summarize(core, scenario, timing, port, soc, iface, error, steps)
+            if then_idle and scenario is not None and error is None and not (stop is not None and stop.is_set()):
+                core.come_to_rest()
+                idle = loop.run_realtime(core, None, bench.realtime, recorder.row, bench.record.decimation, stop,
+                                         status, speed)
+                summary["idle_s"] = round(idle.steps * core.dt, 3)
+                idle_timing = idle.report(idle.steps * core.dt)
         if scenario is not None and scenario.criteria:
             try:
                 signals = read_signal_arrays(recorder.flush())
             except RecordError:
                 signals = None  # the record is unreadable: finish() reports it, leaving the .partial directory
             if signals is not None:
+                if "idle_s" in summary:  # judged on the scenario's rows, not the rest after it
+                    end = np.searchsorted(signals["t_s"], summary["duration_s"] + 0.5 * core.dt, side="right")
+                    signals = {k: v[:end] for k, v in signals.items()}
                 summary["dropped_records"] = recorder.dropped
                 judge(summary, scenario.criteria, signals)
     except BaseException:
         recorder.abandon()
         raise
-    recorder.finish(summary, config, timing.report(core.t))
+    report = timing.report(summary["duration_s"])
+    if idle_timing is not None:
+        report["idle"] = idle_timing
+    recorder.finish(summary, config, report)
     summary["dropped_records"] = recorder.dropped
-    summary["record"] = str(out_dir)
+    summary["record"] = str(recorder.out)
     summary["setup_error"] = error is not None and timing.steps == 0
     return summary

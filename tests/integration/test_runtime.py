@@ -178,6 +178,30 @@ def test_sigterm_stops_the_daemon_with_the_record_complete(tmp_path):
     assert not out.with_name("daemon.partial").exists()
 
 
+def test_a_daemon_idling_after_its_scenario_judges_the_scenario_alone(tmp_path):
+    """--then idle: the car is brought to rest and held after a 3 s scenario (the paper schedule would
+    drive off at 5 s); the criteria see the scenario's rows only, and its failure is the exit code."""
+    scenario = scenario_file(tmp_path, "paper", name="short", duration_s=3.0, criteria=[
+        {"name": "scenario_rows_only", "signal": "t_s", "stat": "last", "max": 3.0},
+        {"name": "soc_cannot_rise_to_99", "signal": "soc_pct", "stat": "last", "min": 99.0}])
+    out = tmp_path / "idle"
+    proc = subprocess.Popen([sys.executable, "-m", "hil.cli", "daemon", "--config", str(BENCH / "embedded.yaml"),
+                             "--scenario", str(scenario), "--then", "idle", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+    time.sleep(10.0)
+    assert proc.poll() is None, proc.communicate()[0]
+    proc.send_signal(signal.SIGTERM)
+    output, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 1, output  # the scenario ran to its end and failed a criterion
+    s = summary(out)
+    assert s["duration_s"] == pytest.approx(3.0) and s["idle_s"] > 2.0 and not s["interrupted"]
+    passed = {c["name"]: c["passed"] for c in s["criteria"]}
+    assert passed == {"scenario_rows_only": True, "soc_cannot_rise_to_99": False}
+    sig = read_signals(out / "signals.csv")
+    assert sig["t_s"][-1] > 5.0  # the record goes on while idle...
+    assert max(sig["speed_kmh"]) == 0.0  # ...with the car held at rest
+
+
 def test_bad_input_exits_2_without_a_record(tmp_path):
     r = hil("run", "no_such_scenario", "--out", str(tmp_path / "x"))
     assert r.returncode == 2 and "no_such_scenario" in r.stderr

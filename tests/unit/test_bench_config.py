@@ -38,7 +38,8 @@ def write(tmp_path: Path, change) -> Path:
     (lambda d: d.update(clock="fast"), "clock", "realtime or lockstep"),
     (lambda d: d["bcu"].update(mode="remote"), "bcu.mode", "one of"),
     (lambda d: d.update(can_period_s=0.0105), "can_period_s", "whole number"),
-    (lambda d: d.update(bus=None), "bcu.mode", "need a bus"),
+    (lambda d: d.update(bus=None), "bcu.mode", "spawn needs a bus"),
+    (lambda d: d["bus"].update(interface="virtual"), "bus.interface", "does not leave its process"),
     (lambda d: d["bcu"].update(algorithm="III"), "bcu.algorithm", "I or II"),
     (lambda d: d["rig"].update(pump_off_above_bar=90.0), "rig.pump_off_above_bar", "above"),
     (lambda d: d["record"].update(can_log="mf4"), "record.can_log", "blf or log"),
@@ -62,4 +63,30 @@ def test_a_scenario_criterion_on_a_name_the_run_has_no_number_for_fails_at_load(
     path = tmp_path / "s.yaml"
     path.write_text(yaml.safe_dump(data))
     with pytest.raises(ConfigError, match=word):
+        load_scenario(path)
+
+
+def test_a_scenario_needs_only_a_name_and_what_drives_it(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text("name: s\nschedule: paper\n")
+    s = load_scenario(path)
+    assert (s.vehicle, s.algorithm, s.soc_initial_pct, s.duration_s) == (None, None, None, None)
+    assert (s.grade_pct, s.max_speed_error_kmh, s.description, s.criteria) == (0.0, 3.0, "", ())
+
+
+@pytest.mark.parametrize("text, word", [
+    ("name: s\nschedule: nosuch\n", "s.yaml: schedule: 'nosuch' is neither a builtin"),
+    ("name: s\nschedule: paper\nvehicle: nosuch\n", "s.yaml: vehicle: nosuch: no such file or vehicle"),
+])
+def test_names_a_scenario_resolves_at_run_time_are_checked_at_load(tmp_path, text, word):
+    path = tmp_path / "s.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=word):
+        load_scenario(path)
+
+
+def test_a_binary_file_is_named(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_bytes(b"name: s\n\xff\xfe")
+    with pytest.raises(ConfigError, match=r"s\.yaml: not a text \(UTF-8\) file: byte 8 is 0xff"):
         load_scenario(path)

@@ -387,10 +387,17 @@ def test_algorithm_II_regen_is_eq_1_within_the_battery_limit(name, m):
 
 
 @given(cars, algorithms, measurements, st.floats(0.0, 150.0))
-def test_front_pressure_does_not_fall_when_the_driver_presses_harder(name, algorithm, m, more_bar):
+def test_front_braking_does_not_fall_when_the_driver_presses_harder(name, algorithm, m, more_bar):
+    # regen plus friction at the front wheels; the pressure alone may fall where regen takes over (at the
+    # brake-detection threshold, from pass-through to a front fully braked by the motor)
     p, g = car(name)
     harder = m._replace(master_cylinder_bar=m.master_cylinder_bar + more_bar)
-    assert command(p, g, harder, algorithm).front_pressure_bar >= command(p, g, m, algorithm).front_pressure_bar
+    per_bar = axle_nm_per_bar(g.front_cylinder_area_m2, g)
+
+    def front_nm(c):
+        return c.wheel_regen_torque_nm + c.front_pressure_bar * per_bar
+
+    assert front_nm(command(p, g, harder, algorithm)) >= front_nm(command(p, g, m, algorithm)) * (1 - 1e-12)
 
 
 # --- the weight factors of Fig. 3 -----------------------------------------------------------------

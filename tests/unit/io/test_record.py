@@ -65,3 +65,28 @@ def test_abandon_leaves_nothing_and_a_used_directory_is_refused(tmp_path):
     with pytest.raises(RecordError, match="not empty"):
         RunRecorder(used, ("t_s",))
     assert (used / "x").read_text() == "keep me"
+
+
+def test_a_partial_directory_is_never_taken_over(tmp_path):
+    """Another run writing there, or a crashed one left for inspection: either way it is not ours."""
+    live = RunRecorder(tmp_path / "run", ("t_s",))
+    with pytest.raises(RecordError, match=r"run\.partial: exists"):
+        RunRecorder(tmp_path / "run", ("t_s",))
+    live.row((1.0,))
+    assert live.finish({}, {}, {}) == tmp_path / "run"
+    assert (tmp_path / "run" / "signals.csv").read_text() == "t_s\n1.0\n"
+    (tmp_path / "afile").write_text("")
+    with pytest.raises(RecordError, match="is a file"):
+        RunRecorder(tmp_path / "afile", ("t_s",))
+
+
+def test_unique_names_take_the_next_free_suffix(tmp_path):
+    first = RunRecorder(tmp_path / "udds-20261214-101010", ("t_s",), unique=True)
+    second = RunRecorder(tmp_path / "udds-20261214-101010", ("t_s",), unique=True)  # the same second
+    assert second.out.name == "udds-20261214-101010-2"
+    first.finish({}, {}, {})
+    third = RunRecorder(tmp_path / "udds-20261214-101010", ("t_s",), unique=True)
+    assert third.out.name == "udds-20261214-101010-3"
+    for rec in (second, third):
+        rec.finish({}, {}, {})
+    assert sorted(p.name for p in tmp_path.iterdir()) == [f"udds-20261214-101010{s}" for s in ("", "-2", "-3")]
