@@ -3,22 +3,20 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 from pathlib import Path
 
-import numpy as np
-
-from hil.io.bus import BusError
-from hil.config import TRACE_FORMATS
-from hil.io.record import RecordError
-from hil.params import ConfigError
-from hil.plant.driving_schedule import BUILTIN, ScheduleError
+from hil.params import ConfigError  # the rest is imported where used: signals are handled from the start
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 EXIT_INTERRUPTED = 130  # SIGINT/SIGTERM before a scenario's end (128 + SIGINT, as shells report it)
 
 
 def _simulate(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from hil.io.config_files import load_vehicle
     from hil.io.schedule_files import load_schedule
     from hil.simulate import drive
@@ -179,10 +177,18 @@ def _run_and_report(bench, scenario, scenario_dir, out: Path | None, default_nam
                     status=None, speed: float = 1.0) -> int:
     from hil.runtime import session
 
+    if stop.is_set():
+        print("hil-bench: stopped before the run started (nothing recorded)", file=sys.stderr)
+        return EXIT_INTERRUPTED
     summary = session.run(bench, scenario, out or _default_out(default_name), scenario_dir, stop, then_idle, status,
                           speed, unique_out=out is None)
+    if status is not None and sys.stderr.isatty():
+        print(file=sys.stderr)  # end the status line before the summary
     print(f"run record: {summary['record']}")
     _print_summary(summary)
+    if summary.get("record_error"):
+        print(f"hil-bench: {summary['record_error']}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     if summary["setup_error"]:
         print(f"hil-bench: {summary['failed_checks'][0]}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -193,14 +199,14 @@ def _run_and_report(bench, scenario, scenario_dir, out: Path | None, default_nam
     return EXIT_OK if summary["verdict"] == "pass" or stop.is_set() and scenario is None else EXIT_FAILED
 
 
-def _stop_on_signals():
-    import signal
-    import threading
+# SIGTERM and SIGINT set this from the first moment of run, daemon, replay and bcu (main installs the
+# handler before the slow imports): a stop during start-up is a clean stop, never a kill or a traceback
+_STOP = threading.Event()
+STOPPABLE = ("run", "daemon", "replay", "bcu")
 
-    stop = threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
-    return stop
+
+def _stop_on_signals() -> threading.Event:
+    return _STOP
 
 
 def _default_out(name: str) -> Path:
@@ -238,12 +244,16 @@ def _daemon(args: argparse.Namespace) -> int:
     bench = dataclasses.replace(bench, clock="realtime")  # a daemon serves a live bus
     scenario, scenario_dir = _scenario(args.scenario) if args.scenario else (None, None)
     stop = _stop_on_signals()
+    tty = sys.stderr.isatty()
 
-    def status(core) -> None:
+    def status(core) -> None:  # every second: in place on a terminal, a line every 10 s into a log
         s = core.state
-        print(f"\rt {core.t:8.1f} s  v {s.speed_mps * 3.6:6.1f} km/h  SOC {s.soc * 100:5.1f} %  "
-              f"P_mc {s.master_cylinder_bar:5.1f} bar  BCU {'ok' if core.bcu_healthy else 'FAIL-SAFE'}  ",
-              end="", file=sys.stderr, flush=True)
+        line = (f"t {core.t:8.1f} s  v {s.speed_mps * 3.6:6.1f} km/h  SOC {s.soc * 100:5.1f} %  "
+                f"P_mc {s.master_cylinder_bar:5.1f} bar  BCU {'ok' if core.bcu_healthy else 'FAIL-SAFE'}")
+        if tty:
+            print(f"\r{line}  ", end="", file=sys.stderr, flush=True)
+        elif round(core.t) % 10 == 0:
+            print(line, file=sys.stderr, flush=True)
 
     where = f"{bench.bus.interface} {bench.bus.channel}" if bench.bus else "an in-process virtual bus"
     logging.getLogger("hil.daemon").info("bench starting on %s, BCU %s, %s; SIGTERM or Ctrl-C stops",
@@ -306,8 +316,6 @@ def _report(args: argparse.Namespace) -> int:
 
 def _bcu(args: argparse.Namespace) -> int:
     import logging
-    import signal
-    import threading
 
     from hil.bcu.node import INPUTS, BcuNode, geometry
     from hil.io.bus import BusError, open_bus
@@ -332,9 +340,7 @@ def _bcu(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     port = CanPort(bus, codec, INPUTS, "BCU", timeout_cycles=timeout_cycles)
     node = BcuNode(port, cfg.regen, geometry(cfg), algorithm)
-    stop = threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = _stop_on_signals()
     logging.getLogger("hil.bcu").info("BCU up: algorithm %s, %s, %s", algorithm,
                                       "lockstep" if args.lockstep else "realtime", settings.describe())
     try:
@@ -351,6 +357,9 @@ def _bcu(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from hil.config import TRACE_FORMATS
+    from hil.plant.driving_schedule import BUILTIN
+
     ap = argparse.ArgumentParser(
         prog="hil-bench",
         description="Hardware-in-the-loop bench for regenerative braking of a parallel HEV "
@@ -463,7 +472,26 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    handlers = {sig: signal.signal(sig, lambda *_: _STOP.set()) for sig in (signal.SIGTERM, signal.SIGINT)}
     args = build_parser().parse_args(argv)
+    if args.command not in STOPPABLE:  # the others stop as Python does by default
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
+        if _STOP.is_set():
+            return EXIT_INTERRUPTED
+    try:
+        return _main(args)
+    finally:
+        if args.command in STOPPABLE:  # a second Ctrl-C while Python shuts down must not change the exit code
+            for sig in handlers:
+                signal.signal(sig, signal.SIG_IGN)
+
+
+def _main(args: argparse.Namespace) -> int:
+    from hil.io.bus import BusError
+    from hil.io.record import RecordError
+    from hil.plant.driving_schedule import ScheduleError
+
     try:
         return args.func(args)
     except BrokenPipeError:  # `hil-bench simulate | head`: the reader has gone, which is no error

@@ -126,15 +126,19 @@ class RunRecorder:
                 self.dropped += len(batch)
 
     def _close(self) -> None:
-        """Hand over what is pending (blocking: the run is over), stop the writer, close the files."""
+        """Hand over what is pending (blocking: the run is over), stop the writer, close the files; a
+        failure to write what the files still buffer (a full disk) is the record's error, once."""
+        self._closed = True
         if self._pending:
             self._queue.put(self._pending)
             self._pending = []
         self._queue.put(_STOP)
         self._thread.join()
-        self._csv.close()
-        self._can.stop()
-        self._closed = True
+        for close in (self._csv.close, self._can.stop):
+            try:
+                close()
+            except OSError as e:
+                self._error = self._error or e
 
     # -- the end -------------------------------------------------------------------------------------
 
@@ -149,21 +153,30 @@ class RunRecorder:
 
     def finish(self, summary: dict[str, Any], config: dict[str, Any], timing: dict[str, Any]) -> Path:
         """Flush everything queued, write summary, config and timing, and publish the directory."""
-        self.flush()
         summary = {**summary, "dropped_records": self.dropped}
-        (self.partial / SUMMARY_JSON).write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-        (self.partial / CONFIG_YAML).write_text(yaml.safe_dump(config, sort_keys=False), encoding="utf-8")
-        (self.partial / TIMING_JSON).write_text(json.dumps(timing, indent=2) + "\n", encoding="utf-8")
+        try:
+            self.flush()
+        finally:  # the summary even of a record that failed: it stays in .partial/, never published
+            try:
+                (self.partial / SUMMARY_JSON).write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+                (self.partial / CONFIG_YAML).write_text(yaml.safe_dump(config, sort_keys=False), encoding="utf-8")
+                (self.partial / TIMING_JSON).write_text(json.dumps(timing, indent=2) + "\n", encoding="utf-8")
+            except OSError as e:
+                raise RecordError(f"{self.partial}: writing the record failed: {e.strerror}") from None
         if self.out.exists():
             self.out.rmdir()  # empty: checked at start
         self.partial.rename(self.out)
         return self.out
 
     def abandon(self) -> None:
-        """A run that failed before it produced anything worth keeping: remove the partial record."""
+        """The run failed: a record with nothing in it is removed, one with rows or frames is left in
+        .partial/ for a look at what happened (never published as complete)."""
         if not self._closed:
             self._close()
-        shutil.rmtree(self.partial, ignore_errors=True)
+        if self.rows or self.frames:
+            log.warning("the run failed; what it recorded is in %s", self.partial)
+        else:
+            shutil.rmtree(self.partial, ignore_errors=True)
 
     @property
     def can_log_name(self) -> str:

@@ -204,8 +204,9 @@ def run(bench: BenchConfig, scenario: ScenarioConfig | None, out_dir: Path, scen
     speed scales a realtime run's clock (2: twice as fast as real time; the plant's step stays).
 
     Returns the summary; the record directory is complete when this returns, whatever happened in the
-    loop. A BCU that never answered is summary["setup_error"]; one that stopped answering a lockstep
-    run fails the verdict.
+    loop, unless it could not be written (summary["record_error"], the record left in .partial/). A BCU
+    that never answered is summary["setup_error"]; one that stopped answering a lockstep run fails the
+    verdict.
     """
     vehicle_path = resolve_vehicle(scenario.vehicle if scenario and scenario.vehicle else bench.vehicle)
     vehicle = load_vehicle(vehicle_path)
@@ -284,8 +285,10 @@ def run(bench: BenchConfig, scenario: ScenarioConfig | None, out_dir: Path, scen
     report = timing.report(summary["duration_s"])
     if idle_timing is not None:
         report["idle"] = idle_timing
-    recorder.finish(summary, config, report)
+    try:
+        summary["record"] = str(recorder.finish(summary, config, report))
+    except RecordError as e:  # the run's result still reaches the caller; its record stays in .partial/
+        summary["record"], summary["record_error"] = str(recorder.partial), str(e)
     summary["dropped_records"] = recorder.dropped
-    summary["record"] = str(recorder.out)
     summary["setup_error"] = error is not None and timing.steps == 0
     return summary

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import subprocess
 import time
 
 import can
@@ -54,11 +55,15 @@ def test_a_full_queue_drops_and_counts_instead_of_blocking(tmp_path):
     assert json.loads((tmp_path / "run" / "summary.json").read_text())["dropped_records"] == rec.dropped
 
 
-def test_abandon_leaves_nothing_and_a_used_directory_is_refused(tmp_path):
+def test_abandon_leaves_nothing_of_an_empty_record_and_a_used_directory_is_refused(tmp_path):
     rec = RunRecorder(tmp_path / "run", ("t_s",))
-    rec.row((1.0,))
     rec.abandon()
     assert not (tmp_path / "run").exists() and not (tmp_path / "run.partial").exists()
+    rec = RunRecorder(tmp_path / "crashed", ("t_s",))
+    rec.row((1.0,))
+    rec.abandon()  # what a failed run recorded stays, unpublished, for a look at what happened
+    assert (tmp_path / "crashed.partial" / "signals.csv").read_text() == "t_s\n1.0\n"
+    assert not (tmp_path / "crashed").exists()
     used = tmp_path / "used"
     used.mkdir()
     (used / "x").write_text("keep me")
@@ -90,3 +95,25 @@ def test_unique_names_take_the_next_free_suffix(tmp_path):
     for rec in (second, third):
         rec.finish({}, {}, {})
     assert sorted(p.name for p in tmp_path.iterdir()) == [f"udds-20261214-101010{s}" for s in ("", "-2", "-3")]
+
+
+@pytest.fixture
+def full_disk(tmp_path):
+    """A 64 KiB tmpfs: a real file system that fills up (needs root, as CI has)."""
+    mount = tmp_path / "small"
+    mount.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mount)],
+                      capture_output=True).returncode != 0:
+        pytest.skip("cannot mount a tmpfs here (needs root)")
+    yield mount
+    subprocess.run(["umount", str(mount)], check=True)
+
+
+def test_a_full_disk_is_a_record_error_and_the_partial_record_stays(full_disk):
+    rec = RunRecorder(full_disk / "run", ("t_s", "speed_kmh"), "log")
+    for k in range(20_000):  # about 600 kB of rows
+        rec.row((k * 0.01, 1.0 / 3.0))
+    with pytest.raises(RecordError, match="writing the record failed.*No space left"):
+        rec.finish({"verdict": "pass"}, {}, {})
+    assert (full_disk / "run.partial" / "signals.csv").exists()
+    assert not (full_disk / "run").exists()  # never published as complete
