@@ -8,6 +8,7 @@ import sys
 import threading
 from pathlib import Path
 
+from hil.data import project_dir
 from hil.params import ConfigError  # the rest is imported where used: signals are handled from the start
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
@@ -94,8 +95,8 @@ def add_run_arguments(ap: argparse.ArgumentParser, clock: bool = True, algorithm
     ap.add_argument("--out", help=f"record directory (default: {out})")
 
 
-BENCH_DIR = Path(__file__).resolve().parents[1] / "configs" / "bench"
-SCENARIO_DIR = Path(__file__).resolve().parents[1] / "configs" / "scenarios"
+BENCH_DIR = project_dir("configs") / "bench"
+SCENARIO_DIR = project_dir("configs") / "scenarios"
 
 
 def _vcan0_usable() -> bool:

@@ -17,6 +17,7 @@ from hil.plant.engine import RPM
 
 INPUTS = ("BENCH_Sensor", "BENCH_Vehicle", "BENCH_Battery")
 MODE_INIT, MODE_ACTIVE, MODE_FAILSAFE = 0, 1, 2
+NO_BENCH_WARNING_S = 5.0
 STATUS_EVERY = 5  # command cycles per status frame (10 ms x 5 = the DBC's 50 ms)
 
 
@@ -111,11 +112,17 @@ class BcuNode:
         broadcast manager on socketcan) and are refreshed in place every cycle."""
         cmd_task: CyclicMessage = self.port.start_cyclic("BCU_BrakeCmd", self.command_values(self.last_command))
         status_task = self.port.start_cyclic("BCU_Status", self.status_values())
-        deadline = time.monotonic()
+        deadline = start = time.monotonic()
+        silent = True  # until the first bench frame: a BCU on the wrong channel looks idle otherwise
         try:
             while not stop.is_set():
                 now = time.monotonic()
                 self.port.receive(now)
+                if silent and (self.port.frames_rx or now - start > NO_BENCH_WARNING_S):
+                    if not self.port.frames_rx:
+                        self.log.warning("BCU: no frame from a bench in %.0f s (is it on the same interface and "
+                                         "channel?); waiting", NO_BENCH_WARNING_S)
+                    silent = False
                 cmd_task.update(self.command_values(self.decide(now)))
                 if self.stats.cycles % STATUS_EVERY == 0:
                     status_task.update(self.status_values())

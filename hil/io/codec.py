@@ -16,7 +16,9 @@ import cantools
 from cantools.database.can import Message
 from fastcrc.crc8 import autosar as crc8_autosar
 
-DEFAULT_DBC = Path(__file__).resolve().parents[2] / "dbc" / "hil_bench.dbc"
+from hil.data import project_dir
+
+DEFAULT_DBC = project_dir("dbc") / "hil_bench.dbc"
 COUNTER_MODULO = 16
 
 

@@ -11,10 +11,11 @@ import yaml
 
 from hil.config import (BenchConfig, ScenarioConfig, VehicleConfig, bench_from_mapping, scenario_from_mapping,
                         vehicle_from_mapping)
+from hil.data import project_dir
 from hil.params import ConfigError
 from hil.plant.driving_schedule import BUILTIN
 
-CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs"
+CONFIG_DIR = project_dir("configs")
 
 
 class _Loader(yaml.SafeLoader):

@@ -8,6 +8,7 @@ import os
 import queue
 import shutil
 import threading
+import warnings
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -185,7 +186,8 @@ class RunRecorder:
 
 def read_signal_arrays(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     """signals.csv as numpy columns (numpy's C parser: a full UDDS record in well under a second)."""
-    with open(path, encoding="utf-8") as f:
+    with open(path, encoding="utf-8") as f, warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # a record with no rows yet is no warning, just empty
         header = f.readline().strip().split(",")
         data = np.loadtxt(f, delimiter=",", ndmin=2)
     if data.size == 0:

@@ -20,11 +20,12 @@ import yaml
 import hil
 from hil.config import ScenarioConfig
 from hil.criteria import RunData, evaluate, report as criteria_report
+from hil.data import project_dir
 from hil.io.config_files import load_scenario
 from hil.io.record import SIGNALS_CSV, SUMMARY_JSON, read_signal_arrays
 from hil.testing import netns
 
-CONFIGS = Path(hil.__file__).resolve().parents[1] / "configs"
+CONFIGS = project_dir("configs")
 RUN_TIMEOUT_S = 3600.0  # a whole UDDS in lockstep takes minutes; a hung BCU is caught by the bench itself
 
 
