@@ -156,13 +156,16 @@ def _scenario(ref: str):
     from hil.io.config_files import load_scenario
 
     path = Path(ref)
-    if not path.exists() and path.suffix not in (".yaml", ".yml"):
-        path = SCENARIO_DIR / f"{ref}.yaml"
+    if not path.is_file():  # a name (udds, cycles/us06_30kw_I, paper.yaml) under configs/scenarios/
+        named = SCENARIO_DIR / (ref if path.suffix in (".yaml", ".yml") else f"{ref}.yaml")
+        path = named if named.is_file() else path
     return load_scenario(path), path.parent
 
 
 def _print_summary(summary: dict) -> None:
     for key, value in summary.items():
+        if key in ("record", "setup_error"):  # the record is printed above it; setup errors below it
+            continue
         if key == "criteria":
             for result in value:
                 print(f"  {'criterion':22s} {result['message']}")

@@ -67,6 +67,14 @@ def resolve_vehicle(name_or_path: str | os.PathLike[str]) -> Path:
     raise ConfigError(f"{name_or_path}: no such file or vehicle parameter set (known: {', '.join(known)})")
 
 
+def _check_vehicle(path: str | os.PathLike[str], name: str) -> None:
+    """A vehicle a config names resolves only at run time: checked at load, with the file named."""
+    try:
+        resolve_vehicle(name)
+    except ConfigError as e:
+        raise ConfigError(f"{path}: vehicle: {e}") from None
+
+
 def load_vehicle(name_or_path: str | os.PathLike[str]) -> VehicleConfig:
     path = resolve_vehicle(name_or_path)
     return vehicle_from_mapping(read_yaml(path), str(path))
@@ -74,7 +82,14 @@ def load_vehicle(name_or_path: str | os.PathLike[str]) -> VehicleConfig:
 
 def load_bench(path: str | os.PathLike[str]) -> BenchConfig:
     """A bench configuration file (bus, BCU, vehicle)."""
-    return bench_from_mapping(read_yaml(path), str(path))
+    from hil.io.bus import AUTO, known_interfaces
+
+    bench = bench_from_mapping(read_yaml(path), str(path))
+    _check_vehicle(path, bench.vehicle)
+    if bench.bus is not None and bench.bus.interface not in (*known_interfaces(), AUTO):
+        raise ConfigError(f"{path}: bus.interface: unknown CAN interface {bench.bus.interface!r} (python-can "
+                          f"knows: {', '.join(known_interfaces())}, or 'auto' for python-can's own configuration)")
+    return bench
 
 
 def load_scenario(path: str | os.PathLike[str]) -> ScenarioConfig:
@@ -87,11 +102,8 @@ def load_scenario(path: str | os.PathLike[str]) -> ScenarioConfig:
     data = read_yaml(path)
     criteria = data.pop("criteria", None) if isinstance(data, dict) else None
     scenario = scenario_from_mapping(data, str(path))
-    try:  # names that resolve only at run time are checked now, with the file named
-        if scenario.vehicle is not None:
-            resolve_vehicle(scenario.vehicle)
-    except ConfigError as e:
-        raise ConfigError(f"{path}: vehicle: {e}") from None
+    if scenario.vehicle is not None:
+        _check_vehicle(path, scenario.vehicle)
     if scenario.schedule is not None and Path(scenario.schedule).suffix != ".csv" and scenario.schedule not in BUILTIN:
         raise ConfigError(f"{path}: schedule: {scenario.schedule!r} is neither a builtin ({', '.join(BUILTIN)}) "
                           "nor a .csv file")

@@ -213,6 +213,15 @@ def test_bad_input_exits_2_without_a_record(tmp_path):
     assert r.returncode == 2 and "nocan7" in r.stderr
 
 
+def test_a_scenario_name_is_looked_up_under_configs_whatever_the_working_directory_holds(tmp_path):
+    (tmp_path / "paper").mkdir()  # a directory of that name here is not the scenario
+    r = subprocess.run([sys.executable, "-m", "hil.cli", "run", "paper", "--out", str(tmp_path / "run")],
+                       capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert summary(tmp_path / "run")["scenario"] == "paper"
+    assert f"run record: {tmp_path / 'run'}" in r.stdout and "setup_error" not in r.stdout
+
+
 def test_a_run_stopped_before_its_end_is_no_pass(tmp_path):
     """Ctrl-C in the middle of a scenario: the record is complete up to the stop, the verdict says the
     scenario did not run to its end, and the exit code is 130, not a pass."""

@@ -45,6 +45,8 @@ def write(tmp_path: Path, change) -> Path:
     (lambda d: d["record"].update(can_log="mf4"), "record.can_log", "blf or log"),
     (lambda d: d["bus"].update(options={"port": [1, 2]}), "bus.options.port", "expected a number"),
     (lambda d: d["bus"].update(baud=5), "bus.baud", "unknown key"),
+    (lambda d: d["bus"].update(interface="bogus"), "bus.interface", "unknown CAN interface 'bogus'"),
+    (lambda d: d.update(vehicle="nosuch"), "vehicle", "nosuch: no such file or vehicle parameter set"),
 ])
 def test_bad_bench_config_names_the_key(tmp_path, change, key, word):
     path = write(tmp_path, change)
