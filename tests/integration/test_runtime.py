@@ -213,6 +213,20 @@ def test_bad_input_exits_2_without_a_record(tmp_path):
     assert r.returncode == 2 and "nocan7" in r.stderr
 
 
+@pytest.mark.parametrize("command, code", [(["run", "udds"], 130), (["daemon", "--scenario", "udds"], 0)])
+def test_a_stop_at_any_moment_of_start_up_is_a_clean_stop(tmp_path, command, code):
+    """SIGTERM at whatever point start-up has reached (imports, config, record, BCU, first steps): the
+    documented exit code and no traceback, never death by the signal."""
+    for k, delay in enumerate((0.05, 0.3, 1.0, 2.0)):
+        proc = subprocess.Popen([sys.executable, "-m", "hil.cli", *command, "--config", str(BENCH / "embedded.yaml"),
+                                 "--out", str(tmp_path / f"r{k}")], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                text=True, cwd=ROOT)
+        time.sleep(delay)
+        proc.send_signal(signal.SIGTERM)
+        output, _ = proc.communicate(timeout=60)
+        assert proc.returncode == code and "Traceback" not in output, (delay, output)
+
+
 def test_a_scenario_name_is_looked_up_under_configs_whatever_the_working_directory_holds(tmp_path):
     (tmp_path / "paper").mkdir()  # a directory of that name here is not the scenario
     r = subprocess.run([sys.executable, "-m", "hil.cli", "run", "paper", "--out", str(tmp_path / "run")],
