@@ -60,7 +60,7 @@ class Decoded(NamedTuple):
     name: str
     values: dict[str, float]  # payload signals; NaN where the frame says "not available"
     counter: int | None
-    in_range: bool = True  # every value available and within its DBC [min|max] (raw codes reach past it)
+    in_range: bool  # every value available and within its DBC [min|max] (raw codes reach past it)
 
 
 def _spec(message: Message) -> MessageSpec:

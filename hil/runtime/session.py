@@ -268,17 +268,17 @@ def run(bench: BenchConfig, scenario: ScenarioConfig | None, out_dir: Path, scen
                                          status, speed)
                 summary["idle_s"] = round(idle.steps * core.dt, 3)
                 idle_timing = idle.report(idle.steps * core.dt)
-        if scenario is not None and scenario.criteria:
-            try:
-                signals = read_signal_arrays(recorder.flush())
-            except RecordError:
-                signals = None  # the record is unreadable: finish() reports it, leaving the .partial directory
-            if signals is not None:
-                if "idle_s" in summary:  # judged on the scenario's rows, not the rest after it
-                    end = np.searchsorted(signals["t_s"], summary["duration_s"] + 0.5 * core.dt, side="right")
-                    signals = {k: v[:end] for k, v in signals.items()}
-                summary["dropped_records"] = recorder.dropped
-                judge(summary, scenario.criteria, signals)
+        try:
+            csv = recorder.flush()  # every row and frame written: from here the record's counts are final
+        except RecordError:
+            csv = None  # the record is unwritable: finish() reports it, leaving the .partial directory
+        summary["dropped_records"] = recorder.dropped
+        if scenario is not None and scenario.criteria and csv is not None:
+            signals = read_signal_arrays(csv)
+            if "idle_s" in summary:  # judged on the scenario's rows, not the rest after it
+                end = np.searchsorted(signals["t_s"], summary["duration_s"] + 0.5 * core.dt, side="right")
+                signals = {k: v[:end] for k, v in signals.items()}
+            judge(summary, scenario.criteria, signals)
     except BaseException:
         recorder.abandon()
         raise
@@ -289,6 +289,5 @@ def run(bench: BenchConfig, scenario: ScenarioConfig | None, out_dir: Path, scen
         summary["record"] = str(recorder.finish(summary, config, report))
     except RecordError as e:  # the run's result still reaches the caller; its record stays in .partial/
         summary["record"], summary["record_error"] = str(recorder.partial), str(e)
-    summary["dropped_records"] = recorder.dropped
     summary["setup_error"] = error is not None and timing.steps == 0
     return summary

@@ -29,6 +29,19 @@ def hil(*args: str, netns: str | None = None, timeout: float = 900) -> subproces
                           timeout=timeout, cwd=ROOT)
 
 
+def stopped(*args: str, after_s: float, sig: int = signal.SIGTERM, alive: bool = True) -> tuple[int, str]:
+    """`hil-bench ARGS` on the embedded bench, sent `sig` after_s seconds in; its exit code and output.
+    alive: it must still be running when the signal is sent (a stop mid-run, not after its end)."""
+    proc = subprocess.Popen([sys.executable, "-m", "hil.cli", *args, "--config", str(BENCH / "embedded.yaml")],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+    time.sleep(after_s)
+    if alive:
+        assert proc.poll() is None, proc.communicate()[0]
+    proc.send_signal(sig)
+    output, _ = proc.communicate(timeout=60)
+    return proc.returncode, output
+
+
 def summary(run_dir: Path) -> dict:
     return json.loads((run_dir / "summary.json").read_text())
 
@@ -162,14 +175,8 @@ def test_killing_the_bcu_mid_run_falls_back_to_pass_through(netns, tmp_path):
 
 def test_sigterm_stops_the_daemon_with_the_record_complete(tmp_path):
     out = tmp_path / "daemon"
-    proc = subprocess.Popen([sys.executable, "-m", "hil.cli", "daemon", "--config", str(BENCH / "embedded.yaml"),
-                             "--scenario", "paper", "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
-    time.sleep(8.0)
-    assert proc.poll() is None, proc.communicate()[0]
-    proc.send_signal(signal.SIGTERM)
-    output, _ = proc.communicate(timeout=60)
-    assert proc.returncode == 0, output
+    code, output = stopped("daemon", "--scenario", "paper", "--out", str(out), after_s=8.0)
+    assert code == 0, output
     s = summary(out)
     assert s["clock"] == "realtime" and 1.0 < s["duration_s"] < 93.5
     sig = read_signals(out / "signals.csv")
@@ -185,14 +192,8 @@ def test_a_daemon_idling_after_its_scenario_judges_the_scenario_alone(tmp_path):
         {"name": "scenario_rows_only", "signal": "t_s", "stat": "last", "max": 3.0},
         {"name": "soc_cannot_rise_to_99", "signal": "soc_pct", "stat": "last", "min": 99.0}])
     out = tmp_path / "idle"
-    proc = subprocess.Popen([sys.executable, "-m", "hil.cli", "daemon", "--config", str(BENCH / "embedded.yaml"),
-                             "--scenario", str(scenario), "--then", "idle", "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
-    time.sleep(10.0)
-    assert proc.poll() is None, proc.communicate()[0]
-    proc.send_signal(signal.SIGTERM)
-    output, _ = proc.communicate(timeout=60)
-    assert proc.returncode == 1, output  # the scenario ran to its end and failed a criterion
+    code, output = stopped("daemon", "--scenario", str(scenario), "--then", "idle", "--out", str(out), after_s=10.0)
+    assert code == 1, output  # the scenario ran to its end and failed a criterion
     s = summary(out)
     assert s["duration_s"] == pytest.approx(3.0) and s["idle_s"] > 2.0 and not s["interrupted"]
     passed = {c["name"]: c["passed"] for c in s["criteria"]}
@@ -218,13 +219,8 @@ def test_a_stop_at_any_moment_of_start_up_is_a_clean_stop(tmp_path, command, cod
     """SIGTERM at whatever point start-up has reached (imports, config, record, BCU, first steps): the
     documented exit code and no traceback, never death by the signal."""
     for k, delay in enumerate((0.05, 0.3, 1.0, 2.0)):
-        proc = subprocess.Popen([sys.executable, "-m", "hil.cli", *command, "--config", str(BENCH / "embedded.yaml"),
-                                 "--out", str(tmp_path / f"r{k}")], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                text=True, cwd=ROOT)
-        time.sleep(delay)
-        proc.send_signal(signal.SIGTERM)
-        output, _ = proc.communicate(timeout=60)
-        assert proc.returncode == code and "Traceback" not in output, (delay, output)
+        got, output = stopped(*command, "--out", str(tmp_path / f"r{k}"), after_s=delay, alive=False)
+        assert got == code and "Traceback" not in output, (delay, output)
 
 
 def test_a_scenario_name_is_looked_up_under_configs_whatever_the_working_directory_holds(tmp_path):
@@ -240,13 +236,8 @@ def test_a_run_stopped_before_its_end_is_no_pass(tmp_path):
     """Ctrl-C in the middle of a scenario: the record is complete up to the stop, the verdict says the
     scenario did not run to its end, and the exit code is 130, not a pass."""
     out = tmp_path / "stopped"
-    proc = subprocess.Popen([sys.executable, "-m", "hil.cli", "run", "udds", "--config", str(BENCH / "embedded.yaml"),
-                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
-    time.sleep(6.0)
-    assert proc.poll() is None, proc.communicate()[0]
-    proc.send_signal(signal.SIGINT)
-    output, _ = proc.communicate(timeout=60)
-    assert proc.returncode == 130, output
+    code, output = stopped("run", "udds", "--out", str(out), after_s=6.0, sig=signal.SIGINT)
+    assert code == 130, output
     s = summary(out)
     assert s["interrupted"] is True and s["verdict"] == "fail" and 1.0 < s["duration_s"] < 1369.0
     assert "did not run to its end" in s["failed_checks"][0]
