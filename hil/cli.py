@@ -209,10 +209,6 @@ _STOP = threading.Event()
 STOPPABLE = ("run", "daemon", "replay", "bcu")
 
 
-def _stop_on_signals() -> threading.Event:
-    return _STOP
-
-
 def _default_out(name: str) -> Path:
     import time
 
@@ -236,7 +232,7 @@ def _run(args: argparse.Namespace) -> int:
     bench, _ = _bench_config(args)
     print(f"hil-bench run: {scenario.name} ({scenario.description}), clock {bench.clock}, BCU {bench.bcu.mode}"
           + (f" on {bench.bus.interface} {bench.bus.channel}" if bench.bus else " on an in-process virtual bus"))
-    return _run_and_report(bench, scenario, scenario_dir, _out(args), scenario.name, _stop_on_signals())
+    return _run_and_report(bench, scenario, scenario_dir, _out(args), scenario.name, _STOP)
 
 
 def _daemon(args: argparse.Namespace) -> int:
@@ -247,7 +243,7 @@ def _daemon(args: argparse.Namespace) -> int:
     bench, _ = _bench_config(args)
     bench = dataclasses.replace(bench, clock="realtime")  # a daemon serves a live bus
     scenario, scenario_dir = _scenario(args.scenario) if args.scenario else (None, None)
-    stop = _stop_on_signals()
+    stop = _STOP
     tty = sys.stderr.isatty()
 
     def status(core) -> None:  # every second: in place on a terminal, a line every 10 s into a log
@@ -301,7 +297,7 @@ def _replay(args: argparse.Namespace) -> int:
         raise ValueError(f"--speed {args.speed:g}: applies to --clock realtime (lockstep runs as fast as it can)")
     print(f"hil-bench replay: {trace} ({scenario.name}), clock {bench.clock}"
           + (f" at {args.speed:g}x" if bench.clock == "realtime" and args.speed != 1 else ""))
-    return _run_and_report(bench, scenario, scenario_dir, _out(args), scenario.name, _stop_on_signals(),
+    return _run_and_report(bench, scenario, scenario_dir, _out(args), scenario.name, _STOP,
                            speed=args.speed)
 
 
@@ -344,7 +340,7 @@ def _bcu(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     port = CanPort(bus, codec, INPUTS, "BCU", timeout_cycles=timeout_cycles)
     node = BcuNode(port, cfg.regen, geometry(cfg), algorithm)
-    stop = _stop_on_signals()
+    stop = _STOP
     logging.getLogger("hil.bcu").info("BCU up: algorithm %s, %s, %s", algorithm,
                                       "lockstep" if args.lockstep else "realtime", settings.describe())
     try:
