@@ -15,10 +15,10 @@ import time
 import can
 
 from hil.bcu.node import INPUTS, BcuNode, geometry
-from hil.io.bus import BusSettings, open_bus
-from hil.io.can_port import CanPort
-from hil.io.codec import Codec
-from hil.io.config_files import load_vehicle
+from hil.io.can.bus import BusSettings, open_bus
+from hil.io.can.port import CanPort
+from hil.io.can.codec import Codec
+from hil.io.files.config import load_vehicle
 
 
 def timed_us(fn, n: int) -> tuple[float, float]:

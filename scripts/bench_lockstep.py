@@ -39,11 +39,11 @@ def budget(cycles: int = 3000) -> None:
 
     from hil.bcu.node import INPUTS as BCU_INPUTS
     from hil.bcu.node import BcuNode, geometry
-    from hil.io.bus import BusSettings, open_bus
-    from hil.io.can_port import CanPort
-    from hil.io.codec import Codec
-    from hil.io.config_files import load_bench, load_vehicle
-    from hil.io.schedule_files import load_schedule
+    from hil.io.can.bus import BusSettings, open_bus
+    from hil.io.can.port import CanPort
+    from hil.io.can.codec import Codec
+    from hil.io.files.config import load_bench, load_vehicle
+    from hil.io.files.schedule import load_schedule
     from hil.runtime.bench import INPUTS, MONITORED, BenchCore
     from hil.runtime.loop import handshake
 
@@ -105,8 +105,8 @@ def floor(interface: str, channel: str, cycles: int = 2000) -> float:
 
     import can
 
-    from hil.io.bus import BusSettings, open_bus
-    from hil.io.codec import Codec, profile2_crc
+    from hil.io.can.bus import BusSettings, open_bus
+    from hil.io.can.codec import Codec, profile2_crc
 
     codec = Codec()
     frames = []

@@ -11,8 +11,8 @@ import gc
 import statistics
 import time
 
-from hil.io.config_files import load_vehicle
-from hil.io.schedule_files import load_schedule
+from hil.io.files.config import load_vehicle
+from hil.io.files.schedule import load_schedule
 from hil.plant import driver
 from hil.plant.plant import Plant, PlantInputs
 

@@ -19,7 +19,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hil.io.config_files import load_bench, load_scenario  # noqa: E402
+from hil.io.files.config import load_bench, load_scenario  # noqa: E402
 from hil.runtime import session  # noqa: E402
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from hil.config import VehicleConfig
-from hil.io.config_files import load_vehicle
+from hil.io.files.config import load_vehicle
 
 
 @pytest.fixture(scope="session")
@@ -21,7 +21,7 @@ def car30() -> VehicleConfig:
 @pytest.fixture(scope="session")
 def udds10(car10):
     """One plant-only UDDS drive of the 10 kW car, every step recorded, shared by the tests that read it."""
-    from hil.io.schedule_files import load_schedule
+    from hil.io.files.schedule import load_schedule
     from hil.simulate import drive
 
     return drive(car10, load_schedule("udds"), record_every=1)

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 from hil.bcu import regen
 from hil.bcu.regen import BrakeGeometry, Command, Measurements, RegenParams
 from hil.config import VehicleConfig
-from hil.io.can_port import CanPort, CyclicMessage
-from hil.io.supervision import Fault
+from hil.io.can.port import CanPort, CyclicMessage
+from hil.io.can.supervision import Fault
 from hil.plant.engine import RPM
 
 INPUTS = ("BENCH_Sensor", "BENCH_Vehicle", "BENCH_Battery")

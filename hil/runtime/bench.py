@@ -6,8 +6,8 @@ import math
 from dataclasses import dataclass
 
 from hil.config import BenchConfig, VehicleConfig
-from hil.io.can_port import CanPort
-from hil.io.rig import PressureSensor, PressureSensorParams, PumpDriver, PumpDriverParams, ReducingValveDriver
+from hil.io.can.port import CanPort
+from hil.rig.devices import PressureSensor, PressureSensorParams, PumpDriver, PumpDriverParams, ReducingValveDriver
 from hil.plant import driver
 from hil.plant.driving_schedule import Schedule
 from hil.plant.engine import RPM

@@ -8,7 +8,7 @@ from typing import NamedTuple
 import numpy as np
 
 from hil.config import ReplayConfig
-from hil.io.trace_files import Trace, TraceError, load_trace, resample
+from hil.io.files.trace import Trace, TraceError, load_trace, resample
 from hil.plant.driving_schedule import Schedule
 from hil.plant.pedal import pedal_force_from_travel_n, travel_from_fraction_mm
 from hil.plant.plant import PlantParams

@@ -22,12 +22,12 @@ from hil.bcu.node import BcuNode, geometry
 from hil.config import BenchConfig, ScenarioConfig, VehicleConfig
 from hil.criteria import Criterion, evaluate
 from hil.criteria import report as criteria_report
-from hil.io.bus import BusSettings, open_bus
-from hil.io.can_port import CanPort
-from hil.io.codec import Codec
-from hil.io.config_files import load_vehicle, resolve_vehicle
-from hil.io.record import RecordError, RunRecorder, read_signal_arrays
-from hil.io.schedule_files import load_schedule
+from hil.io.can.bus import BusSettings, open_bus
+from hil.io.can.port import CanPort
+from hil.io.can.codec import Codec
+from hil.io.files.config import load_vehicle, resolve_vehicle
+from hil.io.record.writer import RecordError, RunRecorder, read_signal_arrays
+from hil.io.files.schedule import load_schedule
 from hil.params import ConfigError
 from hil.runtime import loop, replay
 from hil.runtime.bench import COLUMNS, INPUTS, MONITORED, BenchCore

@@ -21,8 +21,8 @@ import hil
 from hil.config import ScenarioConfig
 from hil.criteria import RunData, evaluate, report as criteria_report
 from hil.data import project_dir
-from hil.io.config_files import load_scenario
-from hil.io.record import SIGNALS_CSV, SUMMARY_JSON, read_signal_arrays
+from hil.io.files.config import load_scenario
+from hil.io.record.writer import SIGNALS_CSV, SUMMARY_JSON, read_signal_arrays
 from hil.testing import netns
 
 CONFIGS = project_dir("configs")

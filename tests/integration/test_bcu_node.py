@@ -16,9 +16,9 @@ import pytest
 
 from hil.bcu.node import INPUTS, BcuNode, geometry
 from hil.bcu.regen import Measurements, command
-from hil.io.bus import BusSettings, open_bus
-from hil.io.can_port import CanPort
-from hil.io.codec import Codec
+from hil.io.can.bus import BusSettings, open_bus
+from hil.io.can.port import CanPort
+from hil.io.can.codec import Codec
 from tests.support import netns as ns
 
 CODEC = Codec()
@@ -213,7 +213,7 @@ def test_bcu_subprocess_over_udp_multicast_in_a_namespace(netns, car10):
 def test_bench_side_supervision_falls_back_to_pass_through_when_the_bcu_goes_silent(car10):
     """The same supervision on the bench: BCU frames stop -> the valve driver passes the master
     cylinder through (braking kept, regen dropped), and takes the BCU's commands again when it returns."""
-    from hil.io.rig import ReducingValveDriver
+    from hil.rig.devices import ReducingValveDriver
 
     channel = f"bcu-silent-{os.getpid()}-{next(_channels)}"
     node = BcuNode(CanPort(open_bus(BusSettings("virtual", channel)), CODEC, INPUTS, "BCU"), car10.regen,

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import yaml
 
-from hil.io.record import read_signal_arrays
+from hil.io.record.writer import read_signal_arrays
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -15,7 +15,7 @@ import can
 import pytest
 import yaml
 
-from hil.io.record import read_signals
+from hil.io.record.writer import read_signals
 from tests.support import netns as ns
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -18,7 +18,7 @@ from pathlib import Path
 import can
 import pytest
 
-from hil.io.bus import BusSettings, open_bus
+from hil.io.can.bus import BusSettings, open_bus
 from tests.integration.test_bcu_node import CODEC, Bench, _frames, expected, failsafe, regen_on
 
 CHANNEL = "vcan0"

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from hil.io.config_files import CONFIG_DIR, load_bench, load_scenario
+from hil.io.files.config import CONFIG_DIR, load_bench, load_scenario
 from hil.params import ConfigError
 
 BENCHES = sorted((CONFIG_DIR / "bench").glob("*.yaml"))

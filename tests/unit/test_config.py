@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from hil.config import VehicleConfig
-from hil.io.config_files import CONFIG_DIR, load_vehicle
+from hil.io.files.config import CONFIG_DIR, load_vehicle
 from hil.params import ConfigError
 
 VEHICLE_DIR = CONFIG_DIR / "vehicle"

@@ -30,7 +30,7 @@ from hil.bcu.regen import (
     w1_soc,
     w2_speed,
 )
-from hil.io.config_files import load_vehicle
+from hil.io.files.config import load_vehicle
 
 CARS = ("yeo2002_10kw", "yeo2002_30kw")
 ALGORITHMS = ("I", "II")

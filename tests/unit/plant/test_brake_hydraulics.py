@@ -10,7 +10,7 @@ import math
 
 import pytest
 
-from hil.io.config_files import load_vehicle
+from hil.io.files.config import load_vehicle
 from hil.plant import accumulator, master_cylinder, stroke_simulator, wheel_brakes
 from hil.plant.plant import Plant, PlantInputs, PlantState, signals
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from hil.io.schedule_files import load_schedule
+from hil.io.files.schedule import load_schedule
 from hil.plant.driving_schedule import (
     BUILTIN,
     Schedule,

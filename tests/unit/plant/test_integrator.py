@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from hil.io.schedule_files import load_schedule
+from hil.io.files.schedule import load_schedule
 from hil.plant import driver
 from hil.plant.plant import (INTEGRATORS, MechInputs, Plant, PlantInputs, compiled_derivatives,
                              reference_derivatives)

@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from hil.io.config_files import load_vehicle
+from hil.io.files.config import load_vehicle
 from hil.plant import pedal, stroke_simulator
 from hil.plant.master_cylinder import static_pressure_bar
 from hil.plant.plant import Plant, PlantInputs, signals

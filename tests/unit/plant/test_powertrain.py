@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from hil.io.schedule_files import load_schedule
+from hil.io.files.schedule import load_schedule
 from hil.plant import battery, cvt, engine, motor
 from hil.plant.plant import Plant, PlantInputs, signals
 from hil.simulate import drive

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from hil.io.schedule_files import load_schedule
+from hil.io.files.schedule import load_schedule
 from hil.plant import vehicle
 from hil.plant.plant import Plant, PlantInputs
 from hil.simulate import drive
@@ -48,7 +48,7 @@ def test_coast_down_from_100_kmh_matches_the_closed_form(car10):
 
 
 def test_road_load_terms():
-    from hil.io.config_files import load_vehicle
+    from hil.io.files.config import load_vehicle
     vp = load_vehicle("yeo2002_10kw").plant.vehicle
     assert vehicle.road_load_n(vp, 0.0, 0.0) == 0.0  # at rest, rolling resistance is static
     aero_100 = 0.5 * 1.2 * 0.346 * 1.964 * (100 / 3.6) ** 2

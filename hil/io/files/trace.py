@@ -20,8 +20,8 @@ import numpy as np
 from can.io.blf import BLFParseError
 from cantools.database.can import Message, Signal
 
-from hil.io.codec import Codec, FrameError
-from hil.io.schedule_files import csv_number
+from hil.io.can.codec import Codec, FrameError
+from hil.io.files.schedule import csv_number
 
 __all__ = ["Trace", "TraceError", "load_trace", "resample", "KINDS", "FORMATS", "TIME_COLUMNS", "BRAKE_COLUMNS",
            "ACCELERATOR_COLUMNS", "TARGET_SPEED_COLUMNS", "DBC_PRESSURE_UNITS", "RECORD_BRAKE_COLUMN"]

@@ -10,7 +10,7 @@ from typing import Any, Sequence
 import numpy as np
 import yaml
 
-from hil.io.record import CONFIG_YAML, SIGNALS_CSV, SUMMARY_JSON, read_signal_arrays
+from hil.io.record.writer import CONFIG_YAML, SIGNALS_CSV, SUMMARY_JSON, read_signal_arrays
 
 # the columns the figure needs; every one is in hil.runtime.bench.COLUMNS
 NEEDED = ("t_s", "target_speed_kmh", "speed_kmh", "motor_torque_nm", "regen_request_nm", "soc_pct",

@@ -6,8 +6,8 @@ import logging
 
 import pytest
 
-from hil.io.codec import Codec
-from hil.io.supervision import Fault, Supervisor
+from hil.io.can.codec import Codec
+from hil.io.can.supervision import Fault, Supervisor
 
 CODEC = Codec()
 CYCLE = 0.01  # BENCH_Sensor's GenMsgCycleTime

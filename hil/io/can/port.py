@@ -7,8 +7,8 @@ from typing import Callable, Iterable, Mapping
 
 import can
 
-from hil.io.codec import COUNTER_MODULO, Codec, Decoded, FrameError
-from hil.io.supervision import Supervisor
+from hil.io.can.codec import COUNTER_MODULO, Codec, Decoded, FrameError
+from hil.io.can.supervision import Supervisor
 
 
 class CyclicMessage:

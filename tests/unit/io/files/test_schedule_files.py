@@ -2,7 +2,7 @@
 
 import pytest
 
-from hil.io.schedule_files import load_schedule
+from hil.io.files.schedule import load_schedule
 from hil.plant.driving_schedule import BUILTIN, ScheduleError
 
 # The reference schedule in SI: time [s], speed [m/s].

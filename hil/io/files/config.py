@@ -82,7 +82,7 @@ def load_vehicle(name_or_path: str | os.PathLike[str]) -> VehicleConfig:
 
 def load_bench(path: str | os.PathLike[str]) -> BenchConfig:
     """A bench configuration file (bus, BCU, vehicle)."""
-    from hil.io.bus import AUTO, known_interfaces
+    from hil.io.can.bus import AUTO, known_interfaces
 
     bench = bench_from_mapping(read_yaml(path), str(path))
     _check_vehicle(path, bench.vehicle)

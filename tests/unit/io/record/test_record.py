@@ -10,7 +10,7 @@ import can
 import pytest
 import yaml
 
-from hil.io.record import RecordError, RunRecorder, read_signals
+from hil.io.record.writer import RecordError, RunRecorder, read_signals
 
 
 class SlowRepr(float):

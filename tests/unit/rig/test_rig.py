@@ -7,7 +7,7 @@ import statistics
 
 import pytest
 
-from hil.io.rig import (
+from hil.rig.devices import (
     Offset,
     OpenCircuit,
     PressureSensor,

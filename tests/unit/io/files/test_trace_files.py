@@ -11,8 +11,8 @@ import cantools
 import numpy as np
 import pytest
 
-from hil.io.codec import Codec
-from hil.io.trace_files import Trace, TraceError, load_trace, resample
+from hil.io.can.codec import Codec
+from hil.io.files.trace import Trace, TraceError, load_trace, resample
 from hil.runtime.bench import COLUMNS
 
 CODEC = Codec()

@@ -7,7 +7,7 @@ import logging
 from dataclasses import dataclass, field
 from typing import Iterable
 
-from hil.io.codec import COUNTER_MODULO, MessageSpec
+from hil.io.can.codec import COUNTER_MODULO, MessageSpec
 
 
 class Fault(enum.Flag):

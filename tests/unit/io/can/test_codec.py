@@ -10,7 +10,7 @@ from cantools.autosar import compute_profile2_crc
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hil.io.codec import Codec, FrameError, profile2_crc
+from hil.io.can.codec import Codec, FrameError, profile2_crc
 
 CODEC = Codec()
 

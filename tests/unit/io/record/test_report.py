@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
-from hil.io.report import ReportError, write_report
+from hil.io.record.report import ReportError, write_report
 from hil.runtime.bench import COLUMNS
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"

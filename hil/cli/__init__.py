@@ -18,8 +18,8 @@ EXIT_INTERRUPTED = 130  # SIGINT/SIGTERM before a scenario's end (128 + SIGINT, 
 def _simulate(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from hil.io.config_files import load_vehicle
-    from hil.io.schedule_files import load_schedule
+    from hil.io.files.config import load_vehicle
+    from hil.io.files.schedule import load_schedule
     from hil.simulate import drive
 
     cfg = load_vehicle(args.vehicle)
@@ -100,7 +100,7 @@ SCENARIO_DIR = project_dir("configs") / "scenarios"
 
 
 def _vcan0_usable() -> bool:
-    from hil.io.bus import BusError, BusSettings, open_bus
+    from hil.io.can.bus import BusError, BusSettings, open_bus
 
     try:
         open_bus(BusSettings("socketcan", "vcan0")).shutdown()
@@ -115,7 +115,7 @@ def _bench_config(args: argparse.Namespace):
     import dataclasses
 
     from hil.config import BusConfig
-    from hil.io.config_files import load_bench
+    from hil.io.files.config import load_bench
 
     path = args.config
     if path in (None, "auto"):
@@ -140,8 +140,8 @@ def _bench_config(args: argparse.Namespace):
 
 def _resolve(args: argparse.Namespace, codec_bitrate: int | None):
     """For `bcu`: the bus from --config (or vcan0), with the command line's options on top."""
-    from hil.io.bus import BusSettings
-    from hil.io.config_files import load_bench
+    from hil.io.can.bus import BusSettings
+    from hil.io.files.config import load_bench
 
     bench = load_bench(args.config) if args.config else None
     bus = bench.bus if bench is not None and bench.bus is not None else None
@@ -153,7 +153,7 @@ def _resolve(args: argparse.Namespace, codec_bitrate: int | None):
 
 
 def _scenario(ref: str):
-    from hil.io.config_files import load_scenario
+    from hil.io.files.config import load_scenario
 
     path = Path(ref)
     if not path.is_file():  # a name (udds, cycles/us06_30kw_I, paper.yaml) under configs/scenarios/
@@ -302,7 +302,7 @@ def _replay(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from hil.io.report import ReportError, write_report
+    from hil.io.record.report import ReportError, write_report
 
     try:
         written = write_report([Path(d) for d in args.runs], Path(args.out), args.title)
@@ -318,10 +318,10 @@ def _bcu(args: argparse.Namespace) -> int:
     import logging
 
     from hil.bcu.node import INPUTS, BcuNode, geometry
-    from hil.io.bus import BusError, open_bus
-    from hil.io.can_port import CanPort
-    from hil.io.codec import Codec
-    from hil.io.config_files import load_vehicle
+    from hil.io.can.bus import BusError, open_bus
+    from hil.io.can.port import CanPort
+    from hil.io.can.codec import Codec
+    from hil.io.files.config import load_vehicle
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     codec = Codec(args.dbc) if args.dbc else Codec()
@@ -488,8 +488,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(args: argparse.Namespace) -> int:
-    from hil.io.bus import BusError
-    from hil.io.record import RecordError
+    from hil.io.can.bus import BusError
+    from hil.io.record.writer import RecordError
     from hil.plant.driving_schedule import ScheduleError
 
     try:
@@ -505,7 +505,3 @@ def _main(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print("hil-bench: interrupted", file=sys.stderr)
         return 130
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Files users write: configuration, driving schedules and pedal traces, read and checked."""
