@@ -80,7 +80,6 @@ class BenchConfig:
     clock: str = param("realtime (fixed rate on monotonic deadlines) or lockstep (as fast as possible, "
                        "waiting for the BCU each CAN cycle)")
     plant_rate_hz: float = param("plant step rate", gt=0, le=10000)
-    can_period_s: float = param("CAN cycle: bench frames out, BCU commands in", gt=0)
     bus: BusConfig | None = param("the CAN bus between bench and BCU (null: an in-process virtual bus, "
                                   "BCU embedded)")
     bcu: BcuConfig = param("the brake control unit")
@@ -90,9 +89,6 @@ class BenchConfig:
 
     def __post_init__(self) -> None:
         require(self.clock in CLOCKS, "clock", f"must be realtime or lockstep, got {self.clock!r}")
-        steps = self.can_period_s * self.plant_rate_hz
-        require(abs(steps - round(steps)) < 1e-9 and round(steps) >= 1, "can_period_s",
-                f"must be a whole number of plant steps (1/{self.plant_rate_hz:g} s), got {self.can_period_s}")
         if self.bcu.mode == "embedded":
             require(self.bus is None, "bcu.mode",
                     "embedded runs the BCU on the bench's own in-process bus: it needs bus: null")

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import operator
 from collections.abc import Callable, Collection, Mapping
-import dataclasses
 from dataclasses import dataclass
 from typing import Any, NamedTuple, NoReturn
 

@@ -8,11 +8,11 @@ import types
 import typing
 from typing import Any, TypeVar
 
+from hil.errors import ConfigError
+
+__all__ = ["ConfigError", "ParamError", "check_fields", "from_mapping", "param", "require", "require_table"]
+
 T = TypeVar("T")
-
-
-class ConfigError(ValueError):
-    """A configuration value is missing, unknown, of the wrong type or non-physical."""
 
 
 class ParamError(ValueError):

@@ -14,8 +14,8 @@ import pytest
 
 from hil.config import ScenarioConfig
 from hil.criteria import RunData
-from hil.testing.bench import (BenchError, Options, Record, Transport, free_dir, load, run, scenario_copy,
-                               scenario_path)
+from hil.runtime.plan import scenario_path
+from hil.testing.bench import BenchError, Options, Record, Transport, free_dir, load, run, scenario_copy
 
 __all__ = ["Bench", "BenchError", "Record", "ScenarioItem"]
 

@@ -8,17 +8,16 @@ from __future__ import annotations
 
 import argparse
 import gc
-import math
 import statistics
 import time
 
 import can
 
-from hil.bcu.node import INPUTS, BcuNode, geometry
 from hil.io.can.bus import BusSettings, open_bus
-from hil.io.can.port import CanPort
 from hil.io.can.codec import Codec
+from hil.io.can.port import CanPort
 from hil.io.files.config import load_vehicle
+from hil.runtime import links
 
 
 def timed_us(fn, n: int) -> tuple[float, float]:
@@ -51,19 +50,18 @@ def main() -> None:
     # BCU cycle: take the bench's three input frames off a virtual bus, supervise, decide, encode
     cfg = load_vehicle("yeo2002_10kw")
     bench = CanPort(open_bus(BusSettings("virtual", "bench-codec")), codec, (), "BENCH")
-    port = CanPort(open_bus(BusSettings("virtual", "bench-codec")), codec, INPUTS, "BCU")
-    node = BcuNode(port, cfg.regen, geometry(cfg), "I")
-    frames = {"BENCH_Sensor": {"MasterCylPressure": 8.0},
-              "BENCH_Vehicle": {"ClutchLocked": 1, "VehicleSpeed": 50.0, "MotorSpeed": 300 * 30 / math.pi,
-                                "CvtRatio": 1.0},
-              "BENCH_Battery": {"BatterySoc": 60.0, "ChargePowerLimit": 30.0}}
+    node = links.bcu_node(BusSettings("virtual", "bench-codec"), codec, cfg, "I", 5.0)
+    port = node.port
+    frames = {"BENCH_Sensor": {"master_cylinder_bar": 8.0},
+              "BENCH_Vehicle": {"clutch_locked": True, "speed_kmh": 50.0, "motor_speed_rad_s": 300.0, "ratio": 1.0},
+              "BENCH_Battery": {"soc_pct": 60.0, "charge_limit_w": 30e3}}
     cycles = []
     for k in range(args.n // 10):
         for name, values in frames.items():
-            bench.send(name, values)
+            bench.send_fields(name, values)
         t0 = time.perf_counter_ns()
         port.receive(k * 0.01)
-        values = node.command_values(node.decide(k * 0.01))
+        values = port.signals["BCU_BrakeCmd"].to_wire(node.command_fields(node.decide(k * 0.01)))
         msg = can.Message(arbitration_id=0xA0, is_extended_id=False,
                           data=codec.encode("BCU_BrakeCmd", values, port.next_counter("BCU_BrakeCmd")))
         cycles.append((time.perf_counter_ns() - t0) / 1e3)

@@ -17,9 +17,9 @@ from pathlib import Path
 
 import yaml
 
+from hil.testing import netns  # the namespace helper the tests and the pytest plugin use
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-from tests.support import netns  # noqa: E402  (the same namespace helper the tests use)
 
 
 def run(config: Path, out: Path, scenario: str, prefix: list[str]) -> dict:
@@ -37,28 +37,22 @@ def budget(cycles: int = 3000) -> None:
     real-time factor whatever the plant costs."""
     import time
 
-    from hil.bcu.node import INPUTS as BCU_INPUTS
-    from hil.bcu.node import BcuNode, geometry
-    from hil.io.can.bus import BusSettings, open_bus
-    from hil.io.can.port import CanPort
     from hil.io.can.codec import Codec
     from hil.io.files.config import load_bench, load_vehicle
     from hil.io.files.schedule import load_schedule
-    from hil.runtime.bench import INPUTS, MONITORED, BenchCore
+    from hil.runtime import links
+    from hil.runtime.bench import BenchCore
     from hil.runtime.loop import handshake
 
     bench = load_bench(ROOT / "configs/bench/embedded.yaml")
     vehicle = load_vehicle(bench.vehicle)
     codec = Codec()
-    port = CanPort(open_bus(BusSettings("virtual", "budget")), codec, INPUTS, "BENCH", monitor=MONITORED)
-    bcu_port = CanPort(open_bus(BusSettings("virtual", "budget")), codec, BCU_INPUTS, "BCU")
-    node = BcuNode(bcu_port, vehicle.regen, geometry(vehicle), "I")
+    settings = links.embedded_settings()
+    port = links.bench_port(settings, codec, bench.bcu.timeout_cycles)
+    link = links.open_link(links.LinkRequest(settings, vehicle, bench.vehicle, "I", "lockstep", bench, codec))
+    peer = link.peer
+    assert peer is not None
     core = BenchCore(vehicle, bench, port, load_schedule("udds"), 60.0)
-    k = [0]
-
-    def peer() -> None:
-        k[0] += node.lockstep_cycle(k[0])
-
     handshake(core, 5.0, peer=peer)
     clock = time.perf_counter
     parts = {"plant, driver and sensor (10 steps)": 0.0, "bench frames out (encode, virtual bus)": 0.0,
@@ -66,17 +60,17 @@ def budget(cycles: int = 3000) -> None:
     names = list(parts)
     for _ in range(cycles):
         t0 = clock()
-        counter = core.send_frames()
+        counter = core.write()
         t1 = clock()
         peer()
         t2 = clock()
-        got = core.port.receive(core.t, timeout_s=1.0, until="BCU_BrakeCmd")
-        core.apply_commands(core.t)
+        answered = core.read(core.t, counter, 1.0)
+        core.update(core.t)
         t3 = clock()
         for _ in range(core.steps_per_cycle):
             core.step()
         t4 = clock()
-        assert any(d.values.get("EchoCounter") == counter for d in got)
+        assert answered
         for name, dt in zip(names, (t4 - t3, t1 - t0, t2 - t1, t3 - t2)):
             parts[name] += dt
     period_us = core.steps_per_cycle * core.dt * 1e6
@@ -89,7 +83,7 @@ def budget(cycles: int = 3000) -> None:
     print(f"  {'all':48s} {total:7.1f} us: at most {period_us / total:.0f}x real time in-process; "
           f"the CAN part alone caps it at {period_us / can_us:.0f}x")
     port.close()
-    bcu_port.close()
+    link.stop()
 
 
 # the frames of ten lockstep cycles: bench 10 ms ones every cycle, 20 ms ones every other, the BCU's

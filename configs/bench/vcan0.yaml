@@ -14,7 +14,6 @@ bcu:
   reply_timeout_s: 2.0  # lockstep: a BCU that does not answer a cycle in 2 s fails the run
   startup_timeout_s: 30.0
 plant_rate_hz: 1000        # plant step 1 ms
-can_period_s: 0.01         # bench frames out / BCU commands in every 10 ms (the DBC's cycle)
 rig:                       # emulated rig hardware (DESIGN.md defaults)
   sensor_range_max_bar: 250.0
   sensor_adc_bits: 12

@@ -8,6 +8,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hil.errors import HilError
+
 __all__ = [
     "BUILTIN",
     "GRID_RATE_HZ",
@@ -32,7 +34,7 @@ _MAX_SPEED_MPS: float = MAX_SPEED_KMH / 3.6
 _KMH_TO_MPS: float = 1.0 / 3.6
 
 
-class ScheduleError(ValueError):
+class ScheduleError(HilError, ValueError):
     """A driving schedule is malformed; the message names the source and the offending row or line."""
 
 

@@ -9,8 +9,7 @@ import numpy as np
 
 from hil.params import param, require, require_table
 from hil.plant.table import Table
-
-RPM = math.pi / 30.0  # rad/s per r/min
+from hil.units import RPM
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from hil.params import param
-from hil.plant.engine import RPM
+from hil.units import RPM
 
 
 @dataclass(frozen=True)

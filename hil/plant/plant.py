@@ -22,6 +22,7 @@ from hil.plant.stroke_simulator import StrokeSimulatorParams
 from hil.plant.stroke_simulator import volume_cm3 as simulator_volume_cm3
 from hil.plant.vehicle import VehicleParams
 from hil.plant.wheel_brakes import WheelBrakeParams
+from hil.units import RPM
 
 
 @dataclass(frozen=True)
@@ -113,7 +114,7 @@ def signals(p: PlantParams, s: PlantState) -> dict[str, float]:
     out["front_calipers_cm3"] = wb.front_volume(s.front_bar)
     out["pedal_travel_mm"] = pedal_travel_mm(p.master_cylinder, sim + front + wb.rear_volume(s.rear_bar))
     out["speed_kmh"] = s.speed_mps * 3.6
-    out["engine_speed_rpm"] = s.engine_speed_rad_s / engine.RPM
+    out["engine_speed_rpm"] = s.engine_speed_rad_s / RPM
     out["soc_pct"] = s.soc * 100.0
     return out
 
@@ -281,7 +282,7 @@ class Plant:
         self._alpha_valve = 1.0 - math.exp(-dt_s / p.reducing_valve.lag_s)
         self._valve_step = p.reducing_valve.rate_limit_bar_s * dt_s
         self._rear_ratio = p.wheel_brakes.rear_pressure_ratio
-        self._w_idle = p.engine.idle_speed_rpm * engine.RPM
+        self._w_idle = p.engine.idle_speed_rpm * RPM
         self._system_power_w = engine.max_power_w(p.engine) + p.motor.max_power_kw * 1e3
         self._gear = p.vehicle.final_drive_ratio / p.vehicle.tyre_radius_m
         self._j_shaft = p.engine.inertia_kg_m2 + p.motor.inertia_kg_m2
@@ -297,7 +298,7 @@ class Plant:
              battery.discharge_limit_w(bp, max(x, self._soc_min * 1.000001))) for x in (float(g) for g in grid))
         self._integrator = INTEGRATORS[integrator] if isinstance(integrator, str) else integrator
         # shaft-speed tables: full-load curve, motor envelope (Fig. 2), friction; beyond the top: fuel cut
-        w_top = max(p.engine.max_speed_rpm, p.motor.max_speed_rpm) * engine.RPM
+        w_top = max(p.engine.max_speed_rpm, p.motor.max_speed_rpm) * RPM
         self._w_cells = 2000
         self._w_cells_per_rad_s = self._w_cells / w_top
         self._w_grid = tuple(

@@ -1,27 +1,34 @@
-"""The bench's work per plant step and per CAN cycle: driver, plant, emulated rig, frames; no clock of its own."""
+"""The bench's work per plant step and per CAN cycle (write, read, update, in one object); no clock of its own."""
 
 from __future__ import annotations
 
 import math
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from hil.config import BenchConfig, VehicleConfig
+from hil.errors import ConfigError
 from hil.io.can.port import CanPort
-from hil.rig.devices import PressureSensor, PressureSensorParams, PumpDriver, PumpDriverParams, ReducingValveDriver
+from hil.io.can.signals import SendSchedule
+from hil.io.record import schema
 from hil.plant import driver
 from hil.plant.driving_schedule import Schedule
-from hil.plant.engine import RPM
 from hil.plant.plant import Plant, PlantInputs, PlantState
+from hil.rig.pressure_sensor import PressureSensor, PressureSensorParams
+from hil.rig.pump_driver import PumpDriver, PumpDriverParams
+from hil.rig.valve_driver import ReducingValveDriver
+from hil.units import KMH_PER_MPS, fraction_to_pct, mps_to_kmh
 
 INPUTS = ("BCU_BrakeCmd",)  # supervised: the valve driver falls back to pass-through when it goes bad
 MONITORED = ("BCU_Status",)
+# the bench's frames in the order they leave within a cycle: the sensor frame last, in lockstep it closes
+# the cycle (the BCU answers it); which are due in a cycle comes from their GenMsgCycleTime
+SENDS = ("BENCH_Vehicle", "BENCH_Battery", "BENCH_Hydraulics", "BENCH_Sensor")
+CYCLE_MESSAGE = "BENCH_Sensor"  # its cycle time is the bench's CAN cycle
 
-# recorded signals, in signals.csv order; the unit is the name's suffix
-COLUMNS = ("t_s", "target_speed_kmh", "speed_kmh", "distance_m", "accelerator", "brake_pedal_force_n",
-           "master_cylinder_bar", "sensor_bar", "front_bar", "rear_bar", "accumulator_bar", "pump_on",
-           "valve_active", "front_command_bar", "regen_request_nm", "regen_torque_nm", "motor_torque_nm",
-           "engine_torque_nm", "engine_speed_rpm", "ratio", "soc_pct", "battery_power_w", "fuel_g",
-           "front_brake_torque_nm", "rear_brake_torque_nm", "bcu_healthy")
+Peer = Callable[[], object]  # lockstep with the BCU in this process: its cycle, run between write and read
 
 
 @dataclass(frozen=True)
@@ -51,70 +58,95 @@ class Tracking:
 class BenchCore:
     """Plant, driver, emulated sensor and drivers, and the bench's CAN port.
 
-    step() advances one plant step; send_frames() and apply_commands() are the two halves of a CAN
-    cycle, which the loop calls at the CAN rate with its own notion of "now".
+    step() advances one plant step. cycle() is one CAN cycle: write() the frames due, read() the BCU's,
+    update() the valve and pump drivers from its newest command. Write comes first because in lockstep
+    the sensor frame closes the cycle and what the BCU answers to it is what the next steps apply. The
+    plant's inputs live in one mailbox, `inputs` (PlantInputs): the driver writes the pedals each step,
+    update() the regen request, valve and pump each cycle. The loop decides when, and passes "now".
     """
 
     def __init__(self, vehicle: VehicleConfig, bench: BenchConfig, port: CanPort, schedule: Schedule | None,
                  soc_pct: float, grade_rad: float = 0.0, pedals: Pedals | None = None) -> None:
         self.vehicle = vehicle
         self.dt = 1.0 / bench.plant_rate_hz
-        self.steps_per_cycle = int(round(bench.can_period_s * bench.plant_rate_hz))
+        codec = port.codec
+        self.can_period_s = codec.spec(CYCLE_MESSAGE).cycle_time_s
+        steps = self.can_period_s * bench.plant_rate_hz
+        if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
+            raise ConfigError(f"plant_rate_hz: {bench.plant_rate_hz:g} Hz does not divide the CAN cycle "
+                              f"({CYCLE_MESSAGE}'s GenMsgCycleTime in {codec.path.name}, "
+                              f"{self.can_period_s * 1e3:g} ms) into whole plant steps")
+        self.steps_per_cycle = int(round(steps))
+        self._sends = SendSchedule((codec.spec(n) for n in SENDS), self.can_period_s)
+        self._fields: dict[str, Callable[[PlantState], dict[str, Any]]] = {
+            "BENCH_Vehicle": self._vehicle_fields, "BENCH_Battery": self._battery_fields,
+            "BENCH_Hydraulics": self._hydraulics_fields, "BENCH_Sensor": self._sensor_fields}
         self.plant = Plant(vehicle.plant, self.dt)
         self.state: PlantState = self.plant.initial_state(soc_pct)
+        self.inputs = PlantInputs(grade_rad=grade_rad)
         self.port = port
         self.schedule = schedule
         self.pedals = pedals
-        self.grade = grade_rad
         self.driver_state = driver.DriverState()
         r = bench.rig
         self.sensor = PressureSensor(PressureSensorParams(0.0, r.sensor_range_max_bar, r.sensor_adc_bits,
                                                           r.sensor_lag_s, r.sensor_noise_bar), r.sensor_seed)
         self.valve = ReducingValveDriver()
         self.pump = PumpDriver(PumpDriverParams(r.pump_on_below_bar, r.pump_off_above_bar))
-        self.reading: float | None = 0.0
-        self.valve_active = False
-        self.front_command = 0.0
-        self.regen_request = 0.0
-        self.pump_on = False
+        self.reading = 0.0  # the sensor's last reading (bar; NaN: not available)
         self.bcu_healthy = False
-        self.accelerator = 0.0
-        self.brake_force = 0.0
-        self.pressure_override: float | None = None
         self.target_mps = 0.0
         self.k = 0  # plant steps done
-        self.cycles = 0
-        self.sensor_counter = 0
+        self.cycles = 0  # CAN cycles written since the start (or restart_cycles())
         self.tracking = Tracking()
 
     @property
     def t(self) -> float:
         return self.k * self.dt
 
+    # -- the plant step ------------------------------------------------------------------------------
+
     def step(self) -> None:
         """One plant step: pedals (driver model or replayed trace), plant, sensor."""
         t = self.k * self.dt
         dp = self.vehicle.driver
-        s = self.state
+        u = self.inputs
+        accelerator, brake, override = u.accelerator, u.brake_pedal_force_n, u.master_cylinder_override_bar
         if self.schedule is not None and (self.pedals is None or self.pedals.accelerator is None):
-            self.driver_state, pedals = driver.step(dp, self.driver_state, self.schedule.preview(t, dp.preview_s),
-                                                    self.schedule.accel_at(t + dp.preview_s), s.speed_mps, self.dt)
-            self.accelerator, self.brake_force = pedals
+            self.driver_state, (accelerator, brake) = driver.step(
+                dp, self.driver_state, self.schedule.preview(t, dp.preview_s),
+                self.schedule.accel_at(t + dp.preview_s), self.state.speed_mps, self.dt)
         if self.pedals is not None:
-            self._replay(self.k)
-        s = self.state = self.plant.step(s, PlantInputs(
-            self.accelerator, self.brake_force, self.pressure_override, self.regen_request, self.valve_active,
-            self.front_command, self.pump_on, self.grade))
+            accelerator, brake, override = self._replay(self.k, accelerator, brake, override)
+        u = self.inputs = PlantInputs(accelerator, brake, override, u.regen_torque_request_nm, u.front_valve_active,
+                                      u.front_pressure_command_bar, u.pump_on, u.grade_rad)
+        s = self.state = self.plant.step(self.state, u)
         self.reading = self.sensor.step(s.master_cylinder_bar, self.dt)
         self.k += 1
         if self.schedule is not None:
             self.target_mps = self.schedule.speed_at(self.k * self.dt)
-            err = abs(self.target_mps - s.speed_mps) * 3.6
+            err = abs(self.target_mps - s.speed_mps) * KMH_PER_MPS
             tr = self.tracking
             tr.n += 1
             tr.sum_sq_kmh2 += err * err
             if err > tr.max_kmh:
                 tr.max_kmh = err
+
+    def _replay(self, k: int, accelerator: float, brake: float,
+                override: float | None) -> tuple[float, float, float | None]:
+        """The trace owns the brake; the accelerator too when it has one (else the driver's, or none)."""
+        tr = self.pedals
+        assert tr is not None
+        i = k if k < len(tr.brake) else len(tr.brake) - 1
+        if tr.pressure:
+            override, brake = tr.brake[i], 0.0
+        else:
+            brake = tr.brake[i]
+        if tr.accelerator is not None:
+            accelerator = tr.accelerator[i]
+        elif self.schedule is None:
+            accelerator = 0.0  # neither trace nor schedule drives: the car coasts
+        return accelerator, brake, override
 
     def come_to_rest(self) -> None:
         """From now on the driver model brakes the car to a standstill and holds it there (a daemon idling
@@ -122,62 +154,93 @@ class BenchCore:
         self.schedule = Schedule.from_samples("rest", (0.0, 1.0), (0.0, 0.0), "the bench at rest",
                                               where="BenchCore.come_to_rest")
         self.pedals = None
-        self.pressure_override = None
+        self.inputs = self.inputs._replace(master_cylinder_override_bar=None)
 
-    def _replay(self, k: int) -> None:
-        """The trace owns the brake; the accelerator too when it has one (else the driver's, or none)."""
-        tr = self.pedals
-        assert tr is not None
-        i = k if k < len(tr.brake) else len(tr.brake) - 1
-        if tr.pressure:
-            self.pressure_override, self.brake_force = tr.brake[i], 0.0
-        else:
-            self.brake_force = tr.brake[i]
-        if tr.accelerator is not None:
-            self.accelerator = tr.accelerator[i]
-        elif self.schedule is None:
-            self.accelerator = 0.0  # neither trace nor schedule drives: the car coasts
+    # -- the CAN cycle -------------------------------------------------------------------------------
 
-    def send_frames(self) -> int:
-        """The bench's frames of this CAN cycle (20 ms ones every other cycle), the sensor frame last:
-        in lockstep it closes the cycle. Returns the sensor frame's alive counter."""
+    def cycle(self, now_s: float, reply_timeout_s: float | None = None, peer: Peer | None = None) -> bool:
+        """One CAN cycle at `now_s`: write, (the embedded lockstep BCU's cycle), read, update. With
+        reply_timeout_s (lockstep) read waits for the BCU's answer to this cycle's sensor frame; False
+        if it did not come in time (and nothing is updated)."""
+        counter = self.write()
+        if peer is not None:
+            peer()
+        if reply_timeout_s is None:
+            self.read(now_s)
+        elif not self.read(now_s, counter, reply_timeout_s):
+            return False
+        self.update(now_s)
+        return True
+
+    def write(self) -> int:
+        """The bench's frames due in this cycle; returns the sensor frame's alive counter."""
         s = self.state
-        send = self.port.send
         t = self.k * self.dt
-        send("BENCH_Vehicle", {"ClutchLocked": 1 if s.clutch_locked else 0, "VehicleSpeed": s.speed_mps * 3.6,
-                               "MotorSpeed": s.engine_speed_rad_s / RPM, "CvtRatio": s.ratio}, timestamp=t)
-        if self.cycles % 2 == 0:
-            send("BENCH_Battery", {"BatterySoc": s.soc * 100.0, "ChargePowerLimit": s.charge_limit_w * 1e-3},
-                 timestamp=t)
-            send("BENCH_Hydraulics", {"PumpOn": 1 if self.pump_on else 0, "ValveActive": 1 if self.valve_active else 0,
-                                      "AccumulatorPressure": s.accumulator_bar, "FrontPressure": s.front_bar,
-                                      "RearPressure": s.rear_bar}, timestamp=t)
-        self.sensor_counter = self.port.next_counter("BENCH_Sensor")
-        send("BENCH_Sensor", {"MasterCylPressure": math.nan if self.reading is None else self.reading},
-             counter=self.sensor_counter, timestamp=t)
+        send = self.port.send_fields
+        counter = 0
+        for name in self._sends.due(self.cycles):
+            counter = send(name, self._fields[name](s), timestamp=t)
         self.cycles += 1
-        return self.sensor_counter
+        return counter
 
-    def apply_commands(self, now_s: float) -> None:
-        """The BCU's newest command through supervision and the valve and pump drivers."""
+    def _vehicle_fields(self, s: PlantState) -> dict[str, Any]:
+        return {"clutch_locked": s.clutch_locked, "speed_kmh": mps_to_kmh(s.speed_mps),
+                "motor_speed_rad_s": s.engine_speed_rad_s, "ratio": s.ratio}
+
+    def _battery_fields(self, s: PlantState) -> dict[str, Any]:
+        return {"soc_pct": fraction_to_pct(s.soc), "charge_limit_w": s.charge_limit_w}
+
+    def _hydraulics_fields(self, s: PlantState) -> dict[str, Any]:
+        u = self.inputs
+        return {"pump_on": u.pump_on, "valve_active": u.front_valve_active, "accumulator_bar": s.accumulator_bar,
+                "front_bar": s.front_bar, "rear_bar": s.rear_bar}
+
+    def _sensor_fields(self, s: PlantState) -> dict[str, Any]:
+        return {"master_cylinder_bar": self.reading}
+
+    def read(self, now_s: float, echo: int | None = None, timeout_s: float = 0.0) -> bool:
+        """The BCU's frames waiting on the bus (up to timeout_s for the first), decoded and supervised.
+        With `echo` (lockstep), wait up to timeout_s for the BCU_BrakeCmd that answers the sensor frame
+        with that alive counter; returns whether it came."""
+        receive = self.port.receive
+        if echo is None:
+            receive(now_s, timeout_s=timeout_s)
+            return True
+        answer = self.port.signals["BCU_BrakeCmd"]
+        end = time.monotonic() + timeout_s
+        while True:
+            remaining = end - time.monotonic()
+            if remaining <= 0.0:
+                return False
+            for d in receive(now_s, timeout_s=remaining, until="BCU_BrakeCmd"):
+                if d.name == "BCU_BrakeCmd" and answer.from_wire(d.values)["echo_counter"] == echo:
+                    return True
+
+    def update(self, now_s: float) -> None:
+        """The BCU's newest command through supervision and the valve and pump drivers into the mailbox."""
         sup = self.port.supervisor
         sup.poll(now_s)
         self.bcu_healthy = healthy = sup.healthy
-        cmd = self.port.latest.get("BCU_BrakeCmd")
-        regulate = cmd is not None and cmd.values["ValveMode"] == 1  # what the BCU last asked for
-        request = cmd.values["FrontPressureRequest"] if cmd is not None else 0.0
+        cmd = self.port.fields("BCU_BrakeCmd")
+        regulate = cmd is not None and cmd["regulate"]  # what the BCU last asked for
+        request = cmd["front_pressure_bar"] if cmd is not None else 0.0
         s = self.state
-        vc = self.valve.step(request, regulate, healthy, s.master_cylinder_bar, self.dt)
-        self.valve_active, self.front_command = vc.active, vc.pressure_bar
+        period = self.can_period_s  # the drivers are stepped once per CAN cycle
+        vc = self.valve.step(request, regulate, healthy, s.master_cylinder_bar, period)
         # no healthy BCU, no regen: braking stays with the friction brakes
-        self.regen_request = cmd.values["RegenTorqueRequest"] if healthy and cmd is not None else 0.0
-        self.pump_on = self.pump.step(s.accumulator_bar, self.dt)
+        regen = cmd["regen_torque_nm"] if healthy and cmd is not None else 0.0
+        pump_on = self.pump.step(s.accumulator_bar, period)
+        self.inputs = self.inputs._replace(regen_torque_request_nm=regen, front_valve_active=vc.active,
+                                           front_pressure_command_bar=vc.pressure_bar, pump_on=pump_on)
 
-    def record_row(self) -> tuple[float, ...]:
-        s = self.state
-        return (self.k * self.dt, self.target_mps * 3.6, s.speed_mps * 3.6, s.distance_m, self.accelerator,
-                self.brake_force, s.master_cylinder_bar, math.nan if self.reading is None else self.reading,
-                s.front_bar, s.rear_bar, s.accumulator_bar, float(self.pump_on), float(self.valve_active),
-                self.front_command, self.regen_request, s.regen_torque_nm, s.motor_torque_nm, s.engine_torque_nm,
-                s.engine_speed_rad_s / RPM, s.ratio, s.soc * 100.0, s.battery_power_w, s.fuel_g,
-                s.front_brake_torque_nm, s.rear_brake_torque_nm, float(self.bcu_healthy))
+    def restart_cycles(self, clock_offset_s: float = 0.0) -> None:
+        """The run starts: cycles count from 0 again (the 20 ms frames keep their phase whatever the
+        start-up took), and supervision's clock restarts clock_offset_s after its old zero."""
+        self.cycles = 0
+        if clock_offset_s:
+            self.port.supervisor.rebase(clock_offset_s)
+
+    # -- the record ----------------------------------------------------------------------------------
+
+    def record_row(self) -> list[float]:
+        return schema.row(self)

@@ -1,4 +1,5 @@
-"""The fixed-rate loop: plant steps at the plant rate, a CAN cycle every N steps; the only code that knows time."""
+"""The clocks: fixed-rate deadlines (Ticker), and the bench's loops that decide when a plant step and a CAN
+cycle happen (the bench does them); the only code that knows time."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 from hil.config import RealtimeConfig
-from hil.runtime.bench import BenchCore
+from hil.runtime.bench import BenchCore, Peer
 
 log = logging.getLogger("hil.loop")
 
@@ -47,10 +48,55 @@ class Timing:
 
 MIN_SPEED, MAX_SPEED = 0.01, 100.0  # realtime clock scaling a run may ask for
 
-Recorder = Callable[[tuple[float, ...]], None]
-# lockstep with the BCU in this process: its cycle, run in the loop's thread right after the bench's
-# frames (the two strictly alternate, so a thread would add only its hand-over, ~50 us a cycle)
-Peer = Callable[[], object]
+Recorder = Callable[[list[float]], None]
+
+
+class Ticker:
+    """Absolute monotonic deadlines at a fixed period (next += period: no drift), for the bench's loop
+    and a realtime BCU alike.
+
+    wait() sleeps to the deadline, spinning its last spin_s; a wake-up more than max_catchup periods
+    late gives up the periods beyond that (counted in `skipped`) instead of bursting through them.
+    With `stop`, the sleep is stop.wait(): a stop ends the wait at once.
+    """
+
+    def __init__(self, period_s: float, spin_s: float = 0.0, max_catchup: int = 0,
+                 stop: threading.Event | None = None) -> None:
+        self.period_s = period_s
+        self.spin_s = spin_s
+        self.max_catchup = max_catchup
+        self._sleep = time.sleep if stop is None else stop.wait
+        self._stop = stop
+        self.start = self.deadline = time.monotonic()
+        self.catchups = 0  # wake-ups later than one period
+        self.skipped = 0  # periods given up
+
+    def wait(self) -> tuple[float, float]:
+        """Until the deadline; returns the wake-up time and how late it is (s)."""
+        clock = time.monotonic
+        deadline = self.deadline
+        now = clock()
+        if now < deadline:
+            if deadline - now > self.spin_s:
+                self._sleep(deadline - now - self.spin_s)
+            stop = self._stop
+            while clock() < deadline and not (stop is not None and stop.is_set()):
+                pass
+        wake = clock()
+        behind = wake - deadline
+        period = self.period_s
+        if behind > period:
+            missed = int(behind / period)
+            if missed > self.max_catchup:
+                self.skipped += missed - self.max_catchup
+                self.deadline += (missed - self.max_catchup) * period
+            self.catchups += 1
+        return wake, behind
+
+    def advance(self) -> bool:
+        """The next deadline; True if it has already passed (the period's work overran it)."""
+        self.deadline += self.period_s
+        return time.monotonic() > self.deadline
 
 
 def _record(core: BenchCore, record: Recorder | None, every: int) -> None:
@@ -70,18 +116,18 @@ def handshake(core: BenchCore, timeout_s: float, reply_s: float = 0.2, needed: i
         if time.monotonic() > end:
             raise BcuNoReply(f"no BCU answered the bench's frames within {timeout_s:g} s "
                              "(is it running, on the same interface and channel?)")
-        counter = core.send_frames()
+        counter = core.write()
         if peer is not None:
             peer()
-        in_a_row = in_a_row + 1 if _await_reply(core, counter, 0.0, reply_s) else 0
-    core.cycles = 0  # the 20 ms frames keep the same phase whatever the handshake took
-    core.apply_commands(0.0)
+        in_a_row = in_a_row + 1 if core.read(0.0, counter, reply_s) else 0
+    core.restart_cycles()
+    core.update(0.0)
 
 
 def wait_for_bcu(core: BenchCore, timeout_s: float, stop: threading.Event | None = None) -> None:
     """Realtime start: at rest, send the bench's frames every CAN period until the BCU's commands pass
     supervision, so a scenario's clock starts with a live BCU (a spawned one may take seconds to start)."""
-    period = core.steps_per_cycle * core.dt
+    period = core.can_period_s
     t0 = time.monotonic()
     while not core.bcu_healthy:
         now = time.monotonic() - t0
@@ -90,22 +136,10 @@ def wait_for_bcu(core: BenchCore, timeout_s: float, stop: threading.Event | None
                              "(is the BCU running, on the same interface and channel?)")
         if stop is not None and stop.is_set():
             return
-        core.send_frames()
-        core.port.receive(now, timeout_s=period)
-        core.apply_commands(now)
-    core.port.supervisor.rebase(time.monotonic() - t0)  # the run's clock starts now
-    core.cycles = 0
-
-
-def _await_reply(core: BenchCore, counter: int, now: float, timeout_s: float) -> bool:
-    end = time.monotonic() + timeout_s
-    while True:
-        remaining = end - time.monotonic()
-        if remaining <= 0.0:
-            return False
-        for d in core.port.receive(now, timeout_s=remaining, until="BCU_BrakeCmd"):
-            if d.name == "BCU_BrakeCmd" and d.values["EchoCounter"] == counter:
-                return True
+        core.write()
+        core.read(now, timeout_s=period)
+        core.update(now)
+    core.restart_cycles(time.monotonic() - t0)  # the run's clock starts now
 
 
 def run_lockstep(core: BenchCore, steps: int, reply_timeout_s: float, record: Recorder | None = None,
@@ -119,13 +153,9 @@ def run_lockstep(core: BenchCore, steps: int, reply_timeout_s: float, record: Re
             break
         if k % n == 0:
             now = core.t
-            counter = core.send_frames()
-            if peer is not None:
-                peer()
-            if not _await_reply(core, counter, now, reply_timeout_s):
+            if not core.cycle(now, reply_timeout_s, peer):
                 raise BcuNoReply(f"the BCU did not answer CAN cycle {core.cycles - 1} (t = {now:.2f} s) "
                                  f"within {reply_timeout_s:g} s")
-            core.apply_commands(now)
             timing.cycles += 1
         core.step()
         timing.steps += 1
@@ -172,45 +202,25 @@ def run_realtime(core: BenchCore, steps: int | None, cfg: RealtimeConfig, record
     if not MIN_SPEED <= speed <= MAX_SPEED:  # NaN fails too; below the minimum a step sleeps for minutes
         raise ValueError(f"speed must be within {MIN_SPEED:g}..{MAX_SPEED:g}, got {speed!r}")
     timing = Timing("realtime")
-    dt = core.dt / speed  # the wall-clock period of one plant step
     n = core.steps_per_cycle
-    clock = time.monotonic
-    spin = cfg.spin_s
     per_second = int(round(1.0 / core.dt))
-    t0 = clock()
-    deadline = t0
+    ticker = Ticker(core.dt / speed, cfg.spin_s, cfg.max_catchup_steps)  # one plant step of wall time
     k = 0
     late = timing.lateness_us
     while (steps is None or k < steps) and not (stop is not None and stop.is_set()):
-        now = clock()
-        if now < deadline:
-            if deadline - now > spin:
-                time.sleep(deadline - now - spin)
-            while clock() < deadline:
-                pass
-        wake = clock()
-        behind = wake - deadline
+        wake, behind = ticker.wait()
         late.append(behind * 1e6)
-        if behind > dt:
-            missed = int(behind / dt)
-            if missed > cfg.max_catchup_steps:
-                timing.skipped_steps += missed - cfg.max_catchup_steps
-                deadline += (missed - cfg.max_catchup_steps) * dt
-            timing.catchup_steps += 1
         if k % n == 0:
-            rel = wake - t0
-            core.send_frames()
-            core.port.receive(rel)
-            core.apply_commands(rel)
+            core.cycle(wake - ticker.start)
             timing.cycles += 1
         core.step()
         k += 1
         _record(core, record, record_every)
         if on_second is not None and k % per_second == 0:
             on_second(core)
-        deadline += dt
-        if clock() > deadline:
+        if ticker.advance():
             timing.overruns += 1
     timing.steps = k
-    timing.wall_s = clock() - t0
+    timing.catchup_steps, timing.skipped_steps = ticker.catchups, ticker.skipped
+    timing.wall_s = time.monotonic() - ticker.start
     return timing

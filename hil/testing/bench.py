@@ -19,17 +19,19 @@ import yaml
 
 import hil
 from hil.config import ScenarioConfig
-from hil.criteria import RunData, evaluate, report as criteria_report
+from hil.criteria import RunData
 from hil.data import project_dir
+from hil.errors import HilError
 from hil.io.files.config import load_scenario
 from hil.io.record.writer import SIGNALS_CSV, SUMMARY_JSON, read_signal_arrays
+from hil.runtime.summary import judge
 from hil.testing import netns
 
 CONFIGS = project_dir("configs")
 RUN_TIMEOUT_S = 3600.0  # a whole UDDS in lockstep takes minutes; a hung BCU is caught by the bench itself
 
 
-class BenchError(RuntimeError):
+class BenchError(HilError, RuntimeError):
     """A run could not be made: bad scenario, no bus, the CLI exited without a record."""
 
 
@@ -144,14 +146,6 @@ class Transport:
             self.netns = None
 
 
-def scenario_path(ref: str | os.PathLike[str]) -> Path:
-    """A scenario YAML path, or a name under configs/scenarios/ (as `hil-bench run` takes it)."""
-    path = Path(ref)
-    if not path.exists() and path.suffix not in (".yaml", ".yml"):
-        path = CONFIGS / "scenarios" / f"{path}.yaml"
-    return path
-
-
 def _absolute(value: Any, base: Path) -> Any:
     return str((base / value).resolve()) if isinstance(value, str) and not Path(value).is_absolute() else value
 
@@ -231,15 +225,9 @@ def run(transport: Transport, scenario_file: Path, scenario: ScenarioConfig, out
 def _judge_compares(record: Record, scenario: ScenarioConfig, runs: Mapping[str, RunData]) -> None:
     """The CLI leaves compare criteria unevaluated; with the other runs at hand, judge them and write
     the outcome back into summary.json."""
-    results = evaluate(scenario.criteria, record.signals, record.summary, others=runs)
-    s = record.summary
-    s.update(criteria_report(results))
-    compares = {c.name for c in scenario.criteria if c.compare is not None}
-    s["failed_checks"] = [*s.get("failed_checks", []),
-                          *(r.message for r in results if r.name in compares and r.passed is False)]
-    s["verdict"] = "fail" if s["failed_checks"] else "pass"
+    results = judge(record.summary, scenario.criteria, record.signals, others=runs)
     record.not_evaluated = [r.message for r in results if r.passed is None]
-    (record.path / SUMMARY_JSON).write_text(json.dumps(s, indent=2) + "\n", encoding="utf-8")
+    (record.path / SUMMARY_JSON).write_text(json.dumps(record.summary, indent=2) + "\n", encoding="utf-8")
 
 
 def load(path: Path) -> ScenarioConfig:

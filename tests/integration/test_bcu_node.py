@@ -15,6 +15,7 @@ import can
 import pytest
 
 from hil.bcu.node import INPUTS, BcuNode, geometry
+from hil.runtime.links import serve_lockstep, serve_realtime
 from hil.bcu.regen import Measurements, command
 from hil.io.can.bus import BusSettings, open_bus
 from hil.io.can.port import CanPort
@@ -90,7 +91,7 @@ def realtime_pair(car10):
     bcu_bus = open_bus(BusSettings("virtual", channel))
     node = BcuNode(CanPort(bcu_bus, CODEC, INPUTS, "BCU"), car10.regen, geometry(car10), "I")
     stop = threading.Event()
-    thread = threading.Thread(target=node.run_realtime, args=(stop,), daemon=True)
+    thread = threading.Thread(target=serve_realtime, args=(node, stop), daemon=True)
     thread.start()
     bench = Bench(open_bus(BusSettings("virtual", channel)))
     yield bench, node
@@ -160,7 +161,7 @@ def test_lockstep_answers_each_cycle_with_its_counter(car10):
     node = BcuNode(CanPort(open_bus(BusSettings("virtual", channel)), CODEC, INPUTS, "BCU"), car10.regen,
                    geometry(car10), "II")
     stop = threading.Event()
-    thread = threading.Thread(target=node.run_lockstep, args=(stop,), daemon=True)
+    thread = threading.Thread(target=serve_lockstep, args=(node, stop), daemon=True)
     thread.start()
     bench = Bench(open_bus(BusSettings("virtual", channel)))
     try:
@@ -230,7 +231,7 @@ def test_bench_side_supervision_falls_back_to_pass_through_when_the_bcu_goes_sil
 
     def start():
         stop = threading.Event()
-        t = threading.Thread(target=node.run_realtime, args=(stop,), daemon=True)
+        t = threading.Thread(target=serve_realtime, args=(node, stop), daemon=True)
         t.start()
         return stop, t
 

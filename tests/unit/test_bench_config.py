@@ -17,7 +17,7 @@ SCENARIOS = sorted((CONFIG_DIR / "scenarios").rglob("*.yaml"))
 @pytest.mark.parametrize("path", BENCHES, ids=lambda p: p.stem)
 def test_shipped_bench_configs_load(path):
     b = load_bench(path)
-    assert b.plant_rate_hz == 1000 and b.can_period_s == 0.01 and b.rig.pump_on_below_bar == 100.0
+    assert b.plant_rate_hz == 1000 and b.rig.pump_on_below_bar == 100.0
     assert (b.bus is None) == (b.bcu.mode == "embedded")
 
 
@@ -37,7 +37,7 @@ def write(tmp_path: Path, change) -> Path:
 @pytest.mark.parametrize("change, key, word", [
     (lambda d: d.update(clock="fast"), "clock", "realtime or lockstep"),
     (lambda d: d["bcu"].update(mode="remote"), "bcu.mode", "one of"),
-    (lambda d: d.update(can_period_s=0.0105), "can_period_s", "whole number"),
+    (lambda d: d.update(can_period_s=0.01), "can_period_s", "no longer a setting: the CAN cycle is the DBC's"),
     (lambda d: d.update(bus=None), "bcu.mode", "spawn needs a bus"),
     (lambda d: d["bus"].update(interface="virtual"), "bus.interface", "does not leave its process"),
     (lambda d: d["bcu"].update(algorithm="III"), "bcu.algorithm", "I or II"),

@@ -7,10 +7,12 @@ from typing import Any, Mapping
 
 import can
 
+from hil.errors import HilError
+
 AUTO = "auto"  # python-can's own configuration (config file, environment) decides
 
 
-class BusError(RuntimeError):
+class BusError(HilError, RuntimeError):
     """The bus could not be opened: unknown interface, missing driver, bad channel."""
 
 

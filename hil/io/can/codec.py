@@ -17,6 +17,7 @@ from cantools.database.can import Message
 from fastcrc.crc8 import autosar as crc8_autosar
 
 from hil.data import project_dir
+from hil.errors import DbcError
 
 DEFAULT_DBC = project_dir("dbc") / "hil_bench.dbc"
 COUNTER_MODULO = 16
@@ -71,11 +72,11 @@ def _spec(message: Message) -> MessageSpec:
         sig_crc, sig_ctr = message.get_signal_by_name(crc), message.get_signal_by_name(counter)
         # profile 2 layout: CRC is byte 0, the counter the low nibble of byte 1
         if (sig_crc.start, sig_crc.length, sig_ctr.start, sig_ctr.length) != (0, 8, 8, 4):
-            raise ValueError(f"{message.name}: E2E profile 2 needs {crc} at bits 0-7 and {counter} at 8-11")
+            raise DbcError(f"{message.name}: E2E profile 2 needs {crc} at bits 0-7 and {counter} at 8-11")
     attrs = message.dbc.attributes if message.dbc is not None else {}
     base = int(attrs["E2EDataID"].value) if "E2EDataID" in attrs else 0
     if e2e and "E2EDataID" not in attrs:
-        raise ValueError(f"{message.name}: E2E-protected message without an E2EDataID attribute")
+        raise DbcError(f"{message.name}: E2E-protected message without an E2EDataID attribute")
     payload = tuple(n for n in names if not (e2e and n in (crc, counter)))
     limits = {}
     sna = {}
@@ -88,7 +89,7 @@ def _spec(message: Message) -> MessageSpec:
                 if str(label) == "SNA":
                     sna[s.name] = raw * s.scale + s.offset
     if message.cycle_time is None:
-        raise ValueError(f"{message.name}: no GenMsgCycleTime in the DBC")
+        raise DbcError(f"{message.name}: no GenMsgCycleTime in the DBC")
     return MessageSpec(message.name, message.frame_id, message.length, message.cycle_time / 1000.0, message,
                        crc if e2e else None, counter if e2e else None,
                        tuple((base + k) % 256 for k in range(COUNTER_MODULO)), payload, limits, sna)
@@ -100,12 +101,15 @@ class Codec:
     def __init__(self, dbc: str | Path = DEFAULT_DBC) -> None:
         self.path = Path(dbc)
         if not self.path.is_file():
-            raise ValueError(f"{self.path}: no such DBC file")
+            raise DbcError(f"{self.path}: no such DBC file")
         try:
             self.db = cantools.database.load_file(str(self.path))  # strict: overlapping signals are an error
         except (cantools.database.Error, UnicodeDecodeError) as e:
-            raise ValueError(f"{self.path}: not a DBC file cantools can load: {e}") from None
-        self._by_name = {m.name: _spec(m) for m in self.db.messages}
+            raise DbcError(f"{self.path}: not a DBC file cantools can load: {e}") from None
+        try:
+            self._by_name = {m.name: _spec(m) for m in self.db.messages}
+        except DbcError as e:
+            raise DbcError(f"{self.path}: {e}") from None
         self._by_id = {s.frame_id: s for s in self._by_name.values()}
         baud = self.db.dbc.attributes.get("Baudrate") if self.db.dbc is not None else None
         self.bitrate = int(baud.value) if baud is not None else None

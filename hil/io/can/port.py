@@ -1,13 +1,15 @@
-"""A node's CAN port: sends DBC messages with their alive counters, receives and supervises its inputs."""
+"""A node's CAN port: sends DBC messages with their alive counters, receives and supervises its inputs;
+values cross it as named fields of the signal map (hil/io/can/signals.py)."""
 
 from __future__ import annotations
 
 import logging
-from typing import Callable, Iterable, Mapping
+from typing import Any, Callable, Iterable, Mapping
 
 import can
 
 from hil.io.can.codec import COUNTER_MODULO, Codec, Decoded, FrameError
+from hil.io.can.signals import SignalMap
 from hil.io.can.supervision import Supervisor
 
 
@@ -21,18 +23,20 @@ class CyclicMessage:
     now and then; the receiver tolerates isolated repeats.
     """
 
-    def __init__(self, bus: can.BusABC, codec: Codec, name: str, values: Mapping[str, float]) -> None:
-        self._codec = codec
-        self.spec = codec.spec(name)
+    def __init__(self, bus: can.BusABC, signals: SignalMap, name: str, values: Mapping[str, Any]) -> None:
+        self._codec = signals.codec
+        self._map = signals[name]
+        self.spec = self._map.spec
         self._counter = 0
         self._task = bus.send_periodic(self._frame(values), self.spec.cycle_time_s)
 
-    def _frame(self, values: Mapping[str, float]) -> can.Message:
-        data = self._codec.encode(self.spec.name, values, self._counter)
+    def _frame(self, values: Mapping[str, Any]) -> can.Message:
+        data = self._codec.encode(self.spec.name, self._map.to_wire(values), self._counter)
         self._counter = (self._counter + 1) % COUNTER_MODULO
         return can.Message(arbitration_id=self.spec.frame_id, is_extended_id=False, data=data)
 
-    def update(self, values: Mapping[str, float]) -> None:
+    def update(self, values: Mapping[str, Any]) -> None:
+        """New field values, sent from the next tick on with the next alive counter."""
         self._task.modify_data(self._frame(values))  # type: ignore[attr-defined]
 
     def stop(self) -> None:
@@ -49,6 +53,7 @@ class CanPort:
         and every frame received (the run record's CAN log)."""
         self.bus = bus
         self.codec = codec
+        self.signals = SignalMap(codec)
         self.log = log or logging.getLogger(f"hil.can.{who}")
         names = tuple(inputs)
         self.supervisor = Supervisor((codec.spec(n) for n in names), who, timeout_cycles, recovery_frames,
@@ -70,8 +75,9 @@ class CanPort:
         return k
 
     def send(self, name: str, values: Mapping[str, float], counter: int | None = None,
-             timestamp: float = 0.0) -> None:
-        """Send one frame now, with the message's next alive counter (or the one given)."""
+             timestamp: float = 0.0) -> int:
+        """Send one frame of DBC signal values now, with the message's next alive counter (or the one
+        given); returns the counter."""
         k = self.next_counter(name) if counter is None else counter
         spec = self.codec.spec(name)
         msg = can.Message(timestamp=timestamp, arbitration_id=spec.frame_id, is_extended_id=False,
@@ -80,9 +86,21 @@ class CanPort:
         self.frames_tx += 1
         if self.tap is not None:
             self.tap(msg)
+        return k
 
-    def start_cyclic(self, name: str, values: Mapping[str, float]) -> CyclicMessage:
-        task = CyclicMessage(self.bus, self.codec, name, values)
+    def send_fields(self, name: str, fields: Mapping[str, Any], counter: int | None = None,
+                    timestamp: float = 0.0) -> int:
+        """send() of named field values (hil/io/can/signals.py converts them to the DBC's units)."""
+        return self.send(name, self.signals[name].to_wire(fields), counter, timestamp)
+
+    def fields(self, name: str) -> dict[str, Any] | None:
+        """The newest usable frame of `name` as named fields; None before the first one."""
+        d = self.latest.get(name)
+        return None if d is None else self.signals[name].from_wire(d.values)
+
+    def start_cyclic(self, name: str, fields: Mapping[str, Any]) -> CyclicMessage:
+        """Send `name` every DBC cycle time from now on, its field values replaced by update()."""
+        task = CyclicMessage(self.bus, self.signals, name, fields)
         self._cyclic.append(task)
         return task
 

@@ -9,8 +9,14 @@ from pathlib import Path
 
 import yaml
 
-from hil.config import (BenchConfig, ScenarioConfig, VehicleConfig, bench_from_mapping, scenario_from_mapping,
-                        vehicle_from_mapping)
+from hil.config import (
+    BenchConfig,
+    ScenarioConfig,
+    VehicleConfig,
+    bench_from_mapping,
+    scenario_from_mapping,
+    vehicle_from_mapping,
+)
 from hil.data import project_dir
 from hil.params import ConfigError
 from hil.plant.driving_schedule import BUILTIN
@@ -84,7 +90,11 @@ def load_bench(path: str | os.PathLike[str]) -> BenchConfig:
     """A bench configuration file (bus, BCU, vehicle)."""
     from hil.io.can.bus import AUTO, known_interfaces
 
-    bench = bench_from_mapping(read_yaml(path), str(path))
+    data = read_yaml(path)
+    if isinstance(data, dict) and "can_period_s" in data:
+        raise ConfigError(f"{path}: can_period_s: no longer a setting: the CAN cycle is the DBC's (BENCH_Sensor's "
+                          "GenMsgCycleTime, 10 ms); remove the key")
+    bench = bench_from_mapping(data, str(path))
     _check_vehicle(path, bench.vehicle)
     if bench.bus is not None and bench.bus.interface not in (*known_interfaces(), AUTO):
         raise ConfigError(f"{path}: bus.interface: unknown CAN interface {bench.bus.interface!r} (python-can "
@@ -96,8 +106,7 @@ def load_scenario(path: str | os.PathLike[str]) -> ScenarioConfig:
     """A scenario file; its criteria are checked against the recorded signals and summary keys here,
     so a misspelt signal fails before the run, not after it."""
     from hil.criteria import parse_criteria
-    from hil.runtime.bench import COLUMNS
-    from hil.runtime.session import SUMMARY_KEYS
+    from hil.io.record.schema import COLUMNS, SUMMARY_KEYS
 
     data = read_yaml(path)
     criteria = data.pop("criteria", None) if isinstance(data, dict) else None

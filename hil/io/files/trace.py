@@ -20,6 +20,7 @@ import numpy as np
 from can.io.blf import BLFParseError
 from cantools.database.can import Message, Signal
 
+from hil.errors import HilError
 from hil.io.can.codec import Codec, FrameError
 from hil.io.files.schedule import csv_number
 
@@ -58,7 +59,7 @@ _CANDUMP_LINE = re.compile(r"^\(\s*\d+(\.\d*)?\)\s+\S+\s+[0-9A-Fa-f]+#")
 _ASC_HEADER = re.compile(r"^(date\s|base\s|//)", re.IGNORECASE)
 
 
-class TraceError(ValueError):
+class TraceError(HilError, ValueError):
     """A trace file that cannot be replayed; the message names the file and the line or frame."""
 
 

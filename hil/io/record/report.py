@@ -10,16 +10,17 @@ from typing import Any, Sequence
 import numpy as np
 import yaml
 
+from hil.errors import HilError
 from hil.io.record.writer import CONFIG_YAML, SIGNALS_CSV, SUMMARY_JSON, read_signal_arrays
 
-# the columns the figure needs; every one is in hil.runtime.bench.COLUMNS
+# the columns the figure needs; every one is in hil.io.record.schema.COLUMNS
 NEEDED = ("t_s", "target_speed_kmh", "speed_kmh", "motor_torque_nm", "regen_request_nm", "soc_pct",
           "front_bar", "rear_bar", "master_cylinder_bar", "ratio")
 TARGET_TOLERANCE_KMH = 0.5  # two runs of one schedule record the same target, up to sampling
 MISSING_MPL = "matplotlib is needed for reports: pip install matplotlib"
 
 
-class ReportError(ValueError):
+class ReportError(HilError, ValueError):
     """A run directory cannot be reported (missing, incomplete, or not comparable with the others)."""
 
 

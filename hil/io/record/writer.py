@@ -16,6 +16,8 @@ import can
 import numpy as np
 import yaml
 
+from hil.errors import HilError
+
 log = logging.getLogger("hil.record")
 
 SIGNALS_CSV = "signals.csv"
@@ -27,7 +29,7 @@ BATCH = 64  # items handed to the writer at a time: a list append per item inste
 _STOP = object()
 
 
-class RecordError(RuntimeError):
+class RecordError(HilError, RuntimeError):
     """The record directory cannot be made or written."""
 
 

@@ -7,19 +7,10 @@ import statistics
 
 import pytest
 
-from hil.rig.devices import (
-    Offset,
-    OpenCircuit,
-    PressureSensor,
-    PressureSensorParams,
-    PumpDriver,
-    PumpDriverParams,
-    ReducingValveDriver,
-    ReducingValveDriverParams,
-    RigDevice,
-    Stuck,
-    ValveCommand,
-)
+from hil.rig.device import Offset, OpenCircuit, RigDevice, Stuck
+from hil.rig.pressure_sensor import PressureSensor, PressureSensorParams
+from hil.rig.pump_driver import PumpDriver, PumpDriverParams
+from hil.rig.valve_driver import ReducingValveDriver, ReducingValveDriverParams, ValveCommand
 
 DT = 1e-3  # the bench loop's step [s]
 
@@ -122,7 +113,7 @@ class TestPressureSensor(RigDeviceContract):
         return [(100.0 + 80.0 * math.sin(k / 5.0), DT) for k in range(60)]
 
     def open_circuit_output(self, step_inputs: tuple) -> object:
-        return None
+        return math.nan  # "not available", the one sentinel the bench and the wire use
 
     def test_resolution_is_the_range_over_the_codes(self):
         assert PressureSensor().resolution_bar == pytest.approx(250.0 / 4095.0, rel=1e-15)
@@ -343,7 +334,6 @@ class TestPumpDriver(RigDeviceContract):
     def test_lost_reading_stops_the_pump(self):
         pump = PumpDriver()
         assert pump.step(90.0, DT) is True
-        assert pump.step(None, DT) is False
         assert pump.step(math.nan, DT) is False
         # The hysteresis state was forgotten: the next reading follows the power-on rule.
         assert pump.step(110.0, DT) is True

@@ -1,0 +1,301 @@
+"""The hil-bench commands: each takes the parsed arguments and returns the exit code."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+from pathlib import Path
+
+from hil.data import project_dir
+from hil.errors import ConfigError, UsageError  # the rest is imported where used: signals are handled from the start
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+FUEL_DENSITY_G_PER_L = 745.0  # petrol, for l/100 km
+EXIT_INTERRUPTED = 130  # SIGINT/SIGTERM before a scenario's end (128 + SIGINT, as shells report it)
+
+
+def simulate(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from hil.io.files.config import load_vehicle
+    from hil.io.files.schedule import load_schedule
+    from hil.runtime.summary import energy
+    from hil.simulate import drive
+    from hil.units import KMH_PER_MPS
+
+    cfg = load_vehicle(args.vehicle)
+    sched = load_schedule(args.schedule)
+    trace = drive(cfg, sched, dt_s=args.dt)
+    e = energy(trace.final)
+    err = (trace["target_speed_mps"] - trace["speed_mps"]) * KMH_PER_MPS
+    km = e["distance_km"]
+    rows = [
+        ("vehicle", cfg.name),
+        ("schedule", f"{sched.name} ({sched.duration_s:.0f} s, {sched.distance_m / 1e3:.3f} km)"),
+        ("distance_km", f"{km:.3f}"),
+        ("speed_error_rms_kmh", f"{np.sqrt(np.mean(err ** 2)):.3f}"),
+        ("speed_error_max_kmh", f"{np.abs(err).max():.3f}"),
+        ("traction_energy_wh", f"{e['traction_energy_wh']:.1f}"),
+        ("braking_energy_wh", f"{e['braking_energy_wh']:.1f}"),
+        ("friction_energy_wh", f"{e['friction_energy_wh']:.1f}"),
+        ("fuel_g", f"{e['fuel_g']:.1f}"),
+        ("fuel_l_per_100km", f"{e['fuel_g'] / FUEL_DENSITY_G_PER_L / (km / 100.0):.2f}" if km > 0 else "-"),
+        ("soc_start_pct", f"{cfg.soc_initial_pct:.2f}"),
+        ("soc_end_pct", f"{e['soc_end']:.2f}"),
+    ]
+    print("plant-only run (driver model, conventional brakes, no BCU):")
+    for key, value in rows:
+        print(f"  {key:22s} {value}")
+    return EXIT_OK
+
+
+
+BENCH_DIR = project_dir("configs") / "bench"
+
+
+def _vcan0_usable() -> bool:
+    from hil.io.can.bus import BusError, BusSettings, open_bus
+
+    try:
+        open_bus(BusSettings("socketcan", "vcan0")).shutdown()
+        return True
+    except BusError:
+        return False
+
+
+def _bench_config(args: argparse.Namespace):
+    """The bench configuration: --config FILE, or auto (vcan0 when it is up, else the embedded default),
+    with the command line's bus, clock and BCU options on top."""
+    import dataclasses
+
+    from hil.config import BusConfig
+    from hil.io.files.config import load_bench
+
+    path = args.config
+    if path in (None, "auto"):
+        path = BENCH_DIR / ("vcan0.yaml" if _vcan0_usable() else "embedded.yaml")
+    bench = load_bench(path)
+    if args.interface or args.channel or args.bitrate or args.bus_option:
+        if bench.bus is None and not args.interface:
+            raise ConfigError(f"{path}: the embedded bench has no bus: --channel, --bitrate and --bus-option "
+                              "need --interface too")
+        base = bench.bus or BusConfig(args.interface, "vcan0" if args.interface == "socketcan" else None, None, {})
+        bus = BusConfig(args.interface or base.interface, args.channel or base.channel,
+                        args.bitrate or base.bitrate, {**base.options, **dict(args.bus_option)})
+        mode = "spawn" if bench.bcu.mode == "embedded" else bench.bcu.mode
+        bench = dataclasses.replace(bench, bus=bus, bcu=dataclasses.replace(bench.bcu, mode=mode))
+    for key in ("clock",):
+        if getattr(args, key, None):
+            bench = dataclasses.replace(bench, **{key: getattr(args, key)})
+    if getattr(args, "bcu", None):
+        bench = dataclasses.replace(bench, bcu=dataclasses.replace(bench.bcu, mode=args.bcu))
+    return bench, Path(path)
+
+
+def _resolve(args: argparse.Namespace, codec_bitrate: int | None):
+    """For `bcu`: the bus from --config (or vcan0), with the command line's options on top."""
+    from hil.io.can.bus import BusSettings
+    from hil.io.files.config import load_bench
+
+    bench = load_bench(args.config) if args.config else None
+    bus = bench.bus if bench is not None and bench.bus is not None else None
+    settings = BusSettings(args.interface or (bus.interface if bus else "socketcan"),
+                           args.channel or (bus.channel if bus else "vcan0"),
+                           args.bitrate or (bus.bitrate if bus else None) or codec_bitrate,
+                           {**(bus.options if bus else {}), **dict(args.bus_option)})
+    return bench, settings
+
+
+def _scenario(ref: str):
+    from hil.runtime.plan import load_scenario_ref
+
+    return load_scenario_ref(ref)  # a path, or a name (udds, cycles/us06_30kw_I, paper.yaml) under configs/scenarios/
+
+
+def _print_summary(summary: dict) -> None:
+    for key, value in summary.items():
+        if key in ("record", "setup_error"):  # the record is printed above it; setup errors below it
+            continue
+        if key == "criteria":
+            for result in value:
+                print(f"  {'criterion':22s} {result['message']}")
+            continue
+        if key == "criteria_not_evaluated" and not value:
+            continue
+        if isinstance(value, float):
+            value = f"{value:.3f}"
+        print(f"  {key:22s} {value}")
+
+
+def _run_and_report(bench, scenario, scenario_dir, out: Path | None, default_name: str, stop, then_idle=False,
+                    status=None, speed: float = 1.0) -> int:
+    from hil.runtime import session
+
+    if stop.is_set():
+        print("hil-bench: stopped before the run started (nothing recorded)", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    summary = session.run(bench, scenario, out or _default_out(default_name), scenario_dir, stop, then_idle, status,
+                          speed, unique_out=out is None)
+    if status is not None and sys.stderr.isatty():
+        print(file=sys.stderr)  # end the status line before the summary
+    print(f"run record: {summary['record']}")
+    _print_summary(summary)
+    if summary.get("record_error"):
+        print(f"hil-bench: {summary['record_error']}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if summary["setup_error"]:
+        print(f"hil-bench: {summary['failed_checks'][0]}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if summary.get("interrupted"):
+        print("hil-bench: interrupted before the scenario's end (the record is complete up to the stop)",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return EXIT_OK if summary["verdict"] == "pass" or stop.is_set() and scenario is None else EXIT_FAILED
+
+
+# SIGTERM and SIGINT set this from the first moment of run, daemon, replay and bcu (main installs the
+# handler before the slow imports): a stop during start-up is a clean stop, never a kill or a traceback
+STOP = threading.Event()
+STOPPABLE = ("run", "daemon", "replay", "bcu")
+
+
+def _default_out(name: str) -> Path:
+    import time
+
+    return Path("runs") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
+
+
+def _out(args: argparse.Namespace) -> Path | None:
+    if args.out is not None and not args.out.strip():
+        raise UsageError("--out: empty (leave it out for the default runs/<scenario>-<date>-<time>)")
+    return Path(args.out) if args.out else None
+
+
+def run(args: argparse.Namespace) -> int:
+    import logging
+
+    logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    scenario, scenario_dir = _scenario(args.scenario)
+    if args.algorithm:
+        import dataclasses
+        scenario = dataclasses.replace(scenario, algorithm=args.algorithm)
+    bench, _ = _bench_config(args)
+    print(f"hil-bench run: {scenario.name} ({scenario.description}), clock {bench.clock}, BCU {bench.bcu.mode}"
+          + (f" on {bench.bus.interface} {bench.bus.channel}" if bench.bus else " on an in-process virtual bus"))
+    return _run_and_report(bench, scenario, scenario_dir, _out(args), scenario.name, STOP)
+
+
+def daemon(args: argparse.Namespace) -> int:
+    import dataclasses
+    import logging
+
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    bench, _ = _bench_config(args)
+    bench = dataclasses.replace(bench, clock="realtime")  # a daemon serves a live bus
+    scenario, scenario_dir = _scenario(args.scenario) if args.scenario else (None, None)
+    stop = STOP
+    tty = sys.stderr.isatty()
+
+    def status(core) -> None:  # every second: in place on a terminal, a line every 10 s into a log
+        s = core.state
+        line = (f"t {core.t:8.1f} s  v {s.speed_mps * 3.6:6.1f} km/h  SOC {s.soc * 100:5.1f} %  "
+                f"P_mc {s.master_cylinder_bar:5.1f} bar  BCU {'ok' if core.bcu_healthy else 'FAIL-SAFE'}")
+        if tty:
+            print(f"\r{line}  ", end="", file=sys.stderr, flush=True)
+        elif round(core.t) % 10 == 0:
+            print(line, file=sys.stderr, flush=True)
+
+    where = f"{bench.bus.interface} {bench.bus.channel}" if bench.bus else "an in-process virtual bus"
+    logging.getLogger("hil.daemon").info("bench starting on %s, BCU %s, %s; SIGTERM or Ctrl-C stops",
+                                         where, bench.bcu.mode, f"scenario {scenario.name}" if scenario
+                                         else "at rest")
+    code = _run_and_report(bench, scenario, scenario_dir, _out(args), scenario.name if scenario else "daemon", stop,
+                           then_idle=scenario is None or args.then == "idle", status=status)
+    # a stop is how a daemon ends, mid-scenario too; a scenario that ran to its end and failed still says so
+    return EXIT_OK if code == EXIT_INTERRUPTED else code
+
+
+def replay(args: argparse.Namespace) -> int:
+    import dataclasses
+    import logging
+
+    from hil.config import ReplayConfig, ScenarioConfig
+    from hil.runtime.loop import MAX_SPEED, MIN_SPEED
+
+    logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    trace = Path(args.trace).resolve()
+    for option, value, ok in (("--start", args.start, args.start is None or args.start >= 0),
+                              ("--end", args.end, args.end is None or args.end > (args.start or 0.0)),
+                              ("--max-gap", args.max_gap, args.max_gap > 0),
+                              ("--max-speed-error", args.max_speed_error, args.max_speed_error > 0)):
+        if not ok:
+            raise UsageError(f"{option} {value:g}: must be > 0" + (" and after --start" if option == "--end" else "")
+                             if option != "--start" else f"--start {value:g}: must be >= 0")
+    if not MIN_SPEED <= args.speed <= MAX_SPEED:
+        raise UsageError(f"--speed {args.speed:g}: must be within {MIN_SPEED:g}..{MAX_SPEED:g}")
+    cfg = ReplayConfig(str(trace), args.format, args.dbc, args.signal, args.start, args.end, args.resample,
+                       args.max_gap)
+    if args.scenario:
+        scenario, scenario_dir = _scenario(args.scenario)
+    else:  # the trace alone: the bench's vehicle and algorithm; its target speed, if it has one
+        scenario, scenario_dir = ScenarioConfig(
+            f"replay-{trace.stem}", f"replay of {trace.name}", None, None, None, None, None, 0.0,
+            args.max_speed_error, driver=cfg), None
+    scenario = dataclasses.replace(scenario, driver=cfg, **({"algorithm": args.algorithm} if args.algorithm else {}))
+    bench, _ = _bench_config(args)
+    if bench.clock == "lockstep" and args.speed != 1.0:
+        raise UsageError(f"--speed {args.speed:g}: applies to --clock realtime (lockstep runs as fast as it can)")
+    print(f"hil-bench replay: {trace} ({scenario.name}), clock {bench.clock}"
+          + (f" at {args.speed:g}x" if bench.clock == "realtime" and args.speed != 1 else ""))
+    return _run_and_report(bench, scenario, scenario_dir, _out(args), scenario.name, STOP,
+                           speed=args.speed)
+
+
+def report(args: argparse.Namespace) -> int:
+    from hil.io.record.report import ReportError, write_report
+
+    try:
+        written = write_report([Path(d) for d in args.runs], Path(args.out), args.title)
+    except ReportError as e:
+        print(f"hil-bench report: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    for path in written:
+        print(path)
+    return EXIT_OK
+
+
+def bcu(args: argparse.Namespace) -> int:
+    import logging
+
+    from hil.io.can.bus import BusError
+    from hil.io.can.codec import Codec
+    from hil.io.files.config import load_vehicle
+    from hil.runtime import links
+
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    codec = Codec(args.dbc) if args.dbc else Codec()
+    bench, settings = _resolve(args, codec.bitrate)
+    cfg = load_vehicle(args.vehicle or (bench.vehicle if bench else "yeo2002_10kw"))
+    algorithm = args.algorithm or (bench.bcu.algorithm if bench else "I")
+    timeout_cycles = args.timeout_cycles if args.timeout_cycles is not None else (
+        bench.bcu.timeout_cycles if bench else 5.0)
+    if not timeout_cycles > 1:
+        raise UsageError(f"--timeout-cycles {timeout_cycles:g}: must exceed 1 (cycle times without a valid frame "
+                         "before the BCU goes fail-safe)")
+    try:
+        node = links.bcu_node(settings, codec, cfg, algorithm, timeout_cycles)
+    except BusError as e:
+        print(f"hil-bench bcu: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    port = node.port
+    log = logging.getLogger("hil.bcu")
+    log.info("BCU up: algorithm %s, %s, %s", algorithm, "lockstep" if args.lockstep else "realtime",
+             settings.describe())
+    try:
+        (links.serve_lockstep if args.lockstep else links.serve_realtime)(node, STOP)
+    finally:
+        port.close()
+        log.info("BCU down: %d cycles, %d in fail-safe, %d with regen, faults %s", node.stats.cycles,
+                 node.stats.failsafe_cycles, node.stats.regen_cycles, port.supervisor.counts())
+    return EXIT_OK

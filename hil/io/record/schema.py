@@ -1,0 +1,78 @@
+"""What a run record holds: every signals.csv column with its unit and the getter that samples it from the
+bench, and the numbers of summary.json (the names a scenario's criteria may use)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, NamedTuple, Protocol
+
+from hil.plant.plant import PlantInputs, PlantState
+from hil.units import KMH_PER_MPS, RPM
+
+
+class BenchView(Protocol):
+    """What the record samples: the bench's plant state, its inputs and what the rig and the BCU link know."""
+
+    @property
+    def t(self) -> float: ...
+
+    target_mps: float
+    state: PlantState
+    inputs: PlantInputs
+    reading: float  # the emulated sensor's master cylinder reading; NaN: not available
+    bcu_healthy: bool
+
+
+class Column(NamedTuple):
+    name: str  # the unit is the name's suffix
+    unit: str
+    doc: str
+    get: Callable[[Any], float]  # of a BenchView
+
+
+COLUMNS_SPEC: tuple[Column, ...] = (
+    Column("t_s", "s", "simulated time", lambda b: b.t),
+    Column("target_speed_kmh", "km/h", "the schedule's speed", lambda b: b.target_mps * KMH_PER_MPS),
+    Column("speed_kmh", "km/h", "vehicle speed", lambda b: b.state.speed_mps * KMH_PER_MPS),
+    Column("distance_m", "m", "distance travelled", lambda b: b.state.distance_m),
+    Column("accelerator", "1", "drive pedal opening 0..1", lambda b: b.inputs.accelerator),
+    Column("brake_pedal_force_n", "N", "brake pedal force", lambda b: b.inputs.brake_pedal_force_n),
+    Column("master_cylinder_bar", "bar", "master cylinder pressure", lambda b: b.state.master_cylinder_bar),
+    Column("sensor_bar", "bar", "the emulated sensor's reading (NaN: not available)", lambda b: b.reading),
+    Column("front_bar", "bar", "front wheel cylinder pressure", lambda b: b.state.front_bar),
+    Column("rear_bar", "bar", "rear wheel cylinder pressure", lambda b: b.state.rear_bar),
+    Column("accumulator_bar", "bar", "accumulator pressure", lambda b: b.state.accumulator_bar),
+    Column("pump_on", "1", "pump driver output", lambda b: float(b.inputs.pump_on)),
+    Column("valve_active", "1", "reducing valve regulating (0: pass-through)",
+           lambda b: float(b.inputs.front_valve_active)),
+    Column("front_command_bar", "bar", "valve driver's front pressure set point",
+           lambda b: b.inputs.front_pressure_command_bar),
+    Column("regen_request_nm", "N m", "regen torque applied from the BCU's request",
+           lambda b: b.inputs.regen_torque_request_nm),
+    Column("regen_torque_nm", "N m", "regen torque the motor gave", lambda b: b.state.regen_torque_nm),
+    Column("motor_torque_nm", "N m", "motor torque", lambda b: b.state.motor_torque_nm),
+    Column("engine_torque_nm", "N m", "engine torque", lambda b: b.state.engine_torque_nm),
+    Column("engine_speed_rpm", "rpm", "engine (and motor) shaft speed", lambda b: b.state.engine_speed_rad_s / RPM),
+    Column("ratio", "1", "CVT ratio", lambda b: b.state.ratio),
+    Column("soc_pct", "%", "battery state of charge", lambda b: b.state.soc * 100.0),
+    Column("battery_power_w", "W", "battery terminal power, positive discharging", lambda b: b.state.battery_power_w),
+    Column("fuel_g", "g", "fuel used", lambda b: b.state.fuel_g),
+    Column("front_brake_torque_nm", "N m", "front axle friction torque", lambda b: b.state.front_brake_torque_nm),
+    Column("rear_brake_torque_nm", "N m", "rear axle friction torque", lambda b: b.state.rear_brake_torque_nm),
+    Column("bcu_healthy", "1", "the BCU's commands pass supervision", lambda b: float(b.bcu_healthy)),
+)
+COLUMNS: tuple[str, ...] = tuple(c.name for c in COLUMNS_SPEC)
+UNITS: dict[str, str] = {c.name: c.unit for c in COLUMNS_SPEC}
+_GETTERS = tuple(c.get for c in COLUMNS_SPEC)
+
+
+def row(bench: BenchView) -> list[float]:
+    """One signals.csv row, in COLUMNS order."""
+    return [get(bench) for get in _GETTERS]
+
+
+# the numbers of summary.json: what a scenario's criteria may name
+SUMMARY_KEYS = ("duration_s", "distance_km", "traction_energy_wh", "braking_energy_wh", "regen_energy_wh",
+                "friction_energy_wh", "fuel_g", "soc_start", "soc_end", "speed_error_rms_kmh",
+                "speed_error_max_kmh", "lateness_p99_us", "overruns", "real_time_factor", "can_tx", "can_rx",
+                "e2e_errors", "bcu_timeouts", "valve_fallbacks", "pump_starts", "dropped_records")

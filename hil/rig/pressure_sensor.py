@@ -1,0 +1,88 @@
+"""The master cylinder pressure sensor and its ADC of Fig. 5, emulated: lag, noise, quantisation, faults."""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass
+
+from hil.params import check_fields, param, require
+from hil.rig.device import RigDevice, clip
+
+
+@dataclass(frozen=True)
+class PressureSensorParams:
+    range_min_bar: float = param(default=0.0, doc="pressure at ADC code 0")
+    range_max_bar: float = param(default=250.0, doc="pressure at the ADC's full-scale code")
+    adc_bits: int = param(default=12, doc="ADC resolution", ge=1, le=24)
+    lag_s: float = param(default=0.002, doc="first-order lag of the sensor element (0: none)", ge=0)
+    noise_std_bar: float = param(default=0.05, doc="standard deviation of the Gaussian noise ahead of the ADC",
+                                 ge=0)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        require(self.range_max_bar > self.range_min_bar, "range_max_bar",
+                f"range_max_bar ({self.range_max_bar:g}) must be above range_min_bar ({self.range_min_bar:g})")
+
+    @property
+    def resolution_bar(self) -> float:
+        """Pressure per ADC code: the range over 2^bits - 1 steps."""
+        return (self.range_max_bar - self.range_min_bar) / (2 ** self.adc_bits - 1)
+
+
+
+class PressureSensor(RigDevice[[float, float], float]):
+    """A pressure transducer and its ADC: step(true_pressure_bar, dt_s) -> reading in bar, NaN (not available) on an open circuit.
+
+    Per step: first-order lag (exact discrete form for an input held over the step), Gaussian noise from a
+    generator seeded with `seed`, clip to the range, round to the nearest ADC code. The lag starts settled
+    at the first input: a sensor powered up on a pressurised line reads it without a start-up transient
+    (which would otherwise make the pump driver see a low accumulator and start spuriously).
+    """
+
+    def __init__(self, params: PressureSensorParams | None = None, seed: int = 0) -> None:
+        self.params = params if params is not None else PressureSensorParams()
+        self.seed = seed
+        self._resolution_bar = self.params.resolution_bar
+        super().__init__()
+
+    @property
+    def resolution_bar(self) -> float:
+        """Pressure per ADC code [bar]."""
+        return self._resolution_bar
+
+    def _reset(self) -> None:
+        self._rng = random.Random(self.seed)
+        self._filtered_bar: float | None = None
+        self._alpha_dt_s = math.nan  # dt the cached alpha belongs to (the loop's dt is fixed, exp() once)
+        self._alpha = 1.0
+
+    def _quantise(self, x_bar: float) -> float:
+        p = self.params
+        x = clip(x_bar, p.range_min_bar, p.range_max_bar)
+        return p.range_min_bar + math.floor((x - p.range_min_bar) / self._resolution_bar + 0.5) * self._resolution_bar
+
+    def _sample(self, true_pressure_bar: float, dt_s: float) -> float:
+        if not dt_s > 0.0:
+            raise ValueError(f"PressureSensor.step: dt_s must be > 0, got {dt_s!r}")
+        if not math.isfinite(true_pressure_bar):
+            raise ValueError(f"PressureSensor.step: true_pressure_bar must be finite, got {true_pressure_bar!r}")
+        p = self.params
+        if self._filtered_bar is None:
+            self._filtered_bar = true_pressure_bar
+        else:
+            if dt_s != self._alpha_dt_s:
+                self._alpha = 1.0 - math.exp(-dt_s / p.lag_s) if p.lag_s > 0.0 else 1.0
+                self._alpha_dt_s = dt_s
+            self._filtered_bar += self._alpha * (true_pressure_bar - self._filtered_bar)
+        x = self._filtered_bar
+        if p.noise_std_bar > 0.0:
+            x += self._rng.gauss(0.0, p.noise_std_bar)
+        return self._quantise(x)
+
+    def _offset(self, out: float, amount_bar: float) -> float:
+        # The offset is analog, ahead of the ADC: the reading stays on a code and within the range.
+        return out if math.isnan(out) else self._quantise(out + amount_bar)
+
+    def _open_circuit(self, true_pressure_bar: float, dt_s: float) -> float:
+        return math.nan

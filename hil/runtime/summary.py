@@ -1,0 +1,85 @@
+"""A run's numbers: the energy summary of a plant state, the bench's summary.json, and the one judge of a
+scenario's criteria (the CLI's and the pytest plugin's)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from hil.config import ScenarioConfig
+from hil.criteria import Criterion, Result, RunData, evaluate
+from hil.criteria import report as criteria_report
+from hil.io.can.port import CanPort
+from hil.plant.plant import PlantState
+from hil.runtime.bench import BenchCore
+from hil.runtime.loop import Timing
+
+WH = 3600.0  # J per Wh
+
+
+def energy(s: PlantState) -> dict[str, float]:
+    """Distance, energies at the wheels and into the battery, fuel and SOC of a run that ended in `s`."""
+    return {"distance_km": s.distance_m / 1e3, "traction_energy_wh": s.traction_j / WH,
+            "braking_energy_wh": (s.friction_braking_j + s.powertrain_braking_j) / WH,
+            "regen_energy_wh": s.regen_battery_j / WH, "friction_energy_wh": s.friction_braking_j / WH,
+            "fuel_g": s.fuel_g, "soc_end": s.soc * 100.0}
+
+
+def summarize(core: BenchCore, scenario: ScenarioConfig | None, timing: Timing, port: CanPort,
+              soc_start: float, interface: Mapping[str, Any], error: str | None,
+              planned_steps: int | None = None) -> dict[str, Any]:
+    """summary.json of a run, its verdict from the bench's own checks (criteria are judge()'s)."""
+    report = timing.report(core.t)
+    counts = port.supervisor.counts()
+    checks = []
+    if error:
+        checks.append(error)
+    interrupted = planned_steps is not None and timing.steps < planned_steps and not error
+    if interrupted:
+        checks.append(f"stopped at t = {core.t:.2f} s of {planned_steps * core.dt:.2f} s: the scenario did not "
+                      "run to its end")
+    if counts["timeout"]:
+        checks.append(f"the BCU's commands timed out {counts['timeout']} times (fail-safe: no regen)")
+    e2e = port.e2e_errors + counts["counter"] + counts["invalid"]
+    if e2e:
+        checks.append(f"{e2e} BCU frames failed E2E or range checks")
+    if scenario is not None and core.tracking.max_kmh > scenario.max_speed_error_kmh:
+        checks.append(f"speed error {core.tracking.max_kmh:.2f} km/h above {scenario.max_speed_error_kmh:g}")
+    e = energy(core.state)
+    return {
+        "scenario": scenario.name if scenario else None, "clock": timing.clock,
+        "interface": interface["interface"], "channel": interface["channel"],
+        "duration_s": round(core.t, 6), "distance_km": e["distance_km"],
+        "traction_energy_wh": e["traction_energy_wh"], "braking_energy_wh": e["braking_energy_wh"],
+        "regen_energy_wh": e["regen_energy_wh"], "friction_energy_wh": e["friction_energy_wh"],
+        "fuel_g": e["fuel_g"], "soc_start": soc_start, "soc_end": e["soc_end"],
+        "speed_error_rms_kmh": core.tracking.rms_kmh, "speed_error_max_kmh": core.tracking.max_kmh,
+        "lateness_p99_us": report["lateness_p99_us"], "overruns": report["overruns"],
+        "real_time_factor": report["real_time_factor"],
+        "can_tx": port.frames_tx, "can_rx": port.frames_rx, "e2e_errors": e2e, "bcu_timeouts": counts["timeout"],
+        "valve_fallbacks": core.valve.fallbacks, "pump_starts": core.pump.starts,
+        "interrupted": interrupted, "verdict": "fail" if checks else "pass", "failed_checks": checks,
+    }
+
+
+def scenario_rows(signals: dict[str, np.ndarray], duration_s: float, dt_s: float) -> dict[str, np.ndarray]:
+    """The rows of a daemon's record up to its scenario's end (it idled after): what the criteria judge."""
+    end = np.searchsorted(signals["t_s"], duration_s + 0.5 * dt_s, side="right")
+    return {k: v[:end] for k, v in signals.items()}
+
+
+def judge(summary: dict[str, Any], criteria: tuple[Criterion, ...], signals: Mapping[str, np.ndarray],
+          others: Mapping[str, RunData] | None = None) -> list[Result]:
+    """A scenario's criteria on a finished run: every result into the summary, failures into its checks
+    and verdict. Criteria that compare with another run are judged only with `others` (the session's
+    earlier runs by scenario name, which the pytest plugin has); a summary judged before without them
+    (by the CLI) gets only their failures added."""
+    results = evaluate(criteria, dict(signals), summary, others=others)
+    summary.update(criteria_report(results))
+    compares = {c.name for c in criteria if c.compare is not None}
+    failed = [r.message for r in results if r.passed is False and (others is None or r.name in compares)]
+    summary["failed_checks"] = [*summary.get("failed_checks", []), *failed]
+    summary["verdict"] = "fail" if summary["failed_checks"] else "pass"
+    return results
