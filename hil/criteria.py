@@ -135,8 +135,8 @@ def parse_criteria(data: object, where: str, signals: Collection[str],
     return tuple(out)
 
 
-def _parse_one(item: object, at: str, signals: set[str], summary_keys: set[str]) -> Criterion:
-    name = item.get("name") if isinstance(item, dict) else None
+def _parse_one(raw: object, at: str, signals: set[str], summary_keys: set[str]) -> Criterion:
+    name = raw.get("name") if isinstance(raw, dict) else None
     if isinstance(name, str) and name:
         at = f"{at} ({name})"
 
@@ -174,7 +174,7 @@ def _parse_one(item: object, at: str, signals: set[str], summary_keys: set[str])
                 fail(f"{key}missing key {k!r}")
         return mapping
 
-    item = keys("", item, _KEYS, ("name",), "a mapping")
+    item: dict[str, Any] = keys("", raw, _KEYS, ("name",), "a mapping")
     text("name", required=True)
     description = text("description")
     summary = signal = minus = stat = None
@@ -243,7 +243,7 @@ def _parse_one(item: object, at: str, signals: set[str], summary_keys: set[str])
         fail("needs a bound: min, max or both, or compare")
     if lo is not None and hi is not None and lo > hi:
         fail(f"min {lo:g} is above max {hi:g}")
-    return Criterion(name, description, summary, signal, minus, stat, window, when, lo, hi, compare)
+    return Criterion(str(name), description, summary, signal, minus, stat, window, when, lo, hi, compare)
 
 
 # ---------------------------------------------------------------------------------------- evaluation

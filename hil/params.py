@@ -73,7 +73,7 @@ def _number(value: object, key: str, meta: typing.Mapping[str, Any]) -> float:
 
 
 def _convert(value: object, hint: Any, key: str, meta: typing.Mapping[str, Any], where: str) -> Any:
-    if dataclasses.is_dataclass(hint):
+    if dataclasses.is_dataclass(hint) and isinstance(hint, type):
         return from_mapping(hint, value, where, key)
     origin = typing.get_origin(hint)
     if origin is tuple:  # tables: tuple[float, ...]

@@ -7,8 +7,9 @@ import os
 import re
 import shutil
 import sys
+from collections.abc import Generator, Iterator
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import pytest
 
@@ -256,8 +257,9 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 
 
 @pytest.hookimpl(wrapper=True)
-def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) -> Iterator[Any]:
-    rep: pytest.TestReport = yield
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) -> Generator[None, pytest.TestReport,
+                                                                                          pytest.TestReport]:
+    rep = yield
     records = [p for p in item.stash.get(_RECORDS, []) if p.exists() or p.with_name(p.name + ".partial").exists()]
     keep = item.config.stash[_STATE].opts.keep
     if rep.failed:

@@ -43,8 +43,8 @@ def main() -> None:
     for spec in codec.specs:
         values = {s: 0.5 * (lo + hi) for s, (lo, hi) in spec.limits.items()}
         data = codec.encode(spec.name, values, 3)
-        enc = timed_us(lambda: codec.encode(spec.name, values, 3), args.n)
-        dec = timed_us(lambda: codec.decode(spec.frame_id, data), args.n)
+        enc = timed_us(lambda spec=spec, values=values: codec.encode(spec.name, values, 3), args.n)
+        dec = timed_us(lambda spec=spec, data=data: codec.decode(spec.frame_id, data), args.n)
         print(f"{spec.name:18s} {enc[0]:8.1f} / {enc[1]:6.1f}   {dec[0]:8.1f} / {dec[1]:6.1f}")
 
     # BCU cycle: take the bench's three input frames off a virtual bus, supervise, decide, encode

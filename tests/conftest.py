@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import itertools
+import os
+
 import pytest
 
 from hil.config import VehicleConfig
 from hil.io.files.config import load_vehicle
+from tests.support import netns as _netns
 
 
 @pytest.fixture(scope="session")
@@ -26,11 +30,6 @@ def udds10(car10):
 
     return drive(car10, load_schedule("udds"), record_every=1)
 
-
-import itertools
-import os
-
-from tests.support import netns as _netns
 
 _ns_ids = itertools.count()
 

@@ -5,15 +5,12 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Generic, Protocol, TypeVar
 
 from hil.bcu import regen
 from hil.bcu.regen import BrakeGeometry, Command, Measurements, RegenParams
-from hil.config import VehicleConfig
-from hil.io.can.port import CanPort
-from hil.io.can.supervision import Fault
-from hil.units import RPM, kw_to_w
 
 INPUTS = ("BENCH_Sensor", "BENCH_Vehicle", "BENCH_Battery")
 MODE_INIT, MODE_ACTIVE, MODE_FAILSAFE = 0, 1, 2
@@ -21,13 +18,24 @@ COMMAND, STATUS = "BCU_BrakeCmd", "BCU_Status"
 CYCLE_INPUT = "BENCH_Sensor"  # the bench's frame that closes its cycle: a lockstep BCU answers it
 
 
-def geometry(cfg: VehicleConfig) -> BrakeGeometry:
-    """The BCU's calibration: the brake and driveline numbers of the vehicle parameter set."""
-    p = cfg.plant
-    wb, m = p.wheel_brakes, p.motor
-    return BrakeGeometry(wb.front_cylinder_area_m2, wb.rear_cylinder_area_m2, wb.pad_friction_coefficient,
-                         wb.effective_radius_m, p.vehicle.final_drive_ratio, m.max_torque_nm,
-                         kw_to_w(m.max_power_kw), m.max_speed_rpm * RPM)
+class Port(Protocol):
+    """What the node needs of its CAN port (hil.io.can.port.CanPort): it is given one, never makes one."""
+
+    codec: Any  # .spec(name).cycle_time_s: the DBC's cycle times
+    supervisor: Any  # .poll(now), .healthy, .faults, .active_faults(), .counts()
+
+    @property
+    def latest(self) -> Mapping[str, Any]: ...  # newest usable frame of each input (.counter: its alive counter)
+
+    def fields(self, name: str) -> dict[str, Any] | None: ...
+
+    def receive(self, now_s: float, timeout_s: float = 0.0, until: str | None = None) -> list[Any]: ...
+
+    def send_fields(self, name: str, fields: Mapping[str, Any], counter: int | None = None,
+                    timestamp: float = 0.0) -> int: ...
+
+
+PortT = TypeVar("PortT", bound=Port)
 
 
 @dataclass
@@ -37,13 +45,13 @@ class BcuStats:
     regen_cycles: int = 0
 
 
-class BcuNode:
+class BcuNode(Generic[PortT]):
     """Supervised inputs -> Fig. 4 -> BCU_BrakeCmd; fail-safe (no regen, pass-through) while any input
     is bad. The node owns no clock: the caller passes the time (monotonic, or the lockstep cycle).
     Its cycle times are the DBC's: the command's, the status's (a multiple of it), and the bench's
     cycle, which a lockstep BCU's supervision counts in."""
 
-    def __init__(self, port: CanPort, params: RegenParams, geom: BrakeGeometry, algorithm: str,
+    def __init__(self, port: PortT, params: RegenParams, geom: BrakeGeometry, algorithm: str,
                  log: logging.Logger | None = None) -> None:
         if algorithm not in ("I", "II"):
             raise ValueError(f"algorithm must be I or II, got {algorithm!r}")
@@ -100,12 +108,12 @@ class BcuNode:
                 "front_pressure_bar": cmd.front_pressure_bar, "regulate": cmd.regulate}
 
     def status_fields(self) -> dict[str, Any]:
-        f = self.port.supervisor.faults
+        f = self.port.supervisor.active_faults()
         counts = self.port.supervisor.counts()
         return {"mode": self.mode, "algorithm_ii": 0 if self.algorithm == "I" else 1,
-                "input_timeout": bool(f & Fault.TIMEOUT), "crc_error": bool(f & Fault.CRC),
-                "counter_error": bool(f & Fault.COUNTER), "dlc_error": bool(f & Fault.DLC),
-                "sensor_invalid": bool(f & Fault.INVALID), "regen_active": self.last_command.regen_torque_nm > 0.0,
+                "input_timeout": "timeout" in f, "crc_error": "crc" in f, "counter_error": "counter" in f,
+                "dlc_error": "dlc" in f, "sensor_invalid": "invalid" in f,
+                "regen_active": self.last_command.regen_torque_nm > 0.0,
                 "fault_count": min(255, counts["episodes"])}
 
     def lockstep_cycle(self, cycle: int, wait_s: float = 0.0) -> bool:

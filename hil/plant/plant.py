@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
@@ -431,8 +432,8 @@ class Plant:
         brake_nm = t_front + t_rear
         sin_g, cos_g = (0.0, 1.0) if grade == 0.0 else (math.sin(grade), math.cos(grade))
         # a plain tuple in MechInputs order: the derivative unpacks it (a NamedTuple costs 0.5 us more)
-        h = (t_shaft, j_shaft, t_m, None if locked else self._w_idle, brake_nm / vp.tyre_radius_m, i_d, sin_g,
-             cos_g, ocv, r, aux)
+        h: MechInputs = (t_shaft, j_shaft, t_m, None if locked else self._w_idle, brake_nm / vp.tyre_radius_m, i_d, sin_g,
+             cos_g, ocv, r, aux)  # type: ignore[assignment]
         v1, ratio1, soc1, x1 = self._integrator(self.derivatives, v, ratio, soc, x0, h, dt,
                                                 p.cvt.ratio_min, p.cvt.ratio_max)
 

@@ -32,7 +32,8 @@ class PressureSensorParams:
 
 
 class PressureSensor(RigDevice[[float, float], float]):
-    """A pressure transducer and its ADC: step(true_pressure_bar, dt_s) -> reading in bar, NaN (not available) on an open circuit.
+    """A pressure transducer and its ADC: step(true_pressure_bar, dt_s) -> reading in bar; NaN ("not
+    available") on an open circuit.
 
     Per step: first-order lag (exact discrete form for an input held over the step), Gaussian noise from a
     generator seeded with `seed`, clip to the range, round to the nearest ADC code. The lag starts settled

@@ -1,4 +1,5 @@
-"""The reducing-valve driver of Fig. 5, emulated: the BCU's front pressure request to the valve, pass-through when unsafe."""
+"""The reducing-valve driver of Fig. 5, emulated: the BCU's front pressure request to the valve; pass-through
+when that is not safe."""
 
 from __future__ import annotations
 

@@ -81,6 +81,7 @@ class BenchCore:
         self._fields: dict[str, Callable[[PlantState], dict[str, Any]]] = {
             "BENCH_Vehicle": self._vehicle_fields, "BENCH_Battery": self._battery_fields,
             "BENCH_Hydraulics": self._hydraulics_fields, "BENCH_Sensor": self._sensor_fields}
+        self._answer = port.signals["BCU_BrakeCmd"]
         self.plant = Plant(vehicle.plant, self.dt)
         self.state: PlantState = self.plant.initial_state(soc_pct)
         self.inputs = PlantInputs(grade_rad=grade_rad)
@@ -206,14 +207,14 @@ class BenchCore:
         if echo is None:
             receive(now_s, timeout_s=timeout_s)
             return True
-        answer = self.port.signals["BCU_BrakeCmd"]
+        answer = self._answer
         end = time.monotonic() + timeout_s
         while True:
             remaining = end - time.monotonic()
             if remaining <= 0.0:
                 return False
             for d in receive(now_s, timeout_s=remaining, until="BCU_BrakeCmd"):
-                if d.name == "BCU_BrakeCmd" and answer.from_wire(d.values)["echo_counter"] == echo:
+                if d.name == "BCU_BrakeCmd" and answer.value(d.values, "echo_counter") == echo:
                     return True
 
     def update(self, now_s: float) -> None:
@@ -230,8 +231,9 @@ class BenchCore:
         # no healthy BCU, no regen: braking stays with the friction brakes
         regen = cmd["regen_torque_nm"] if healthy and cmd is not None else 0.0
         pump_on = self.pump.step(s.accumulator_bar, period)
-        self.inputs = self.inputs._replace(regen_torque_request_nm=regen, front_valve_active=vc.active,
-                                           front_pressure_command_bar=vc.pressure_bar, pump_on=pump_on)
+        u = self.inputs
+        self.inputs = PlantInputs(u.accelerator, u.brake_pedal_force_n, u.master_cylinder_override_bar, regen,
+                                  vc.active, vc.pressure_bar, pump_on, u.grade_rad)
 
     def restart_cycles(self, clock_offset_s: float = 0.0) -> None:
         """The run starts: cycles count from 0 again (the 20 ms frames keep their phase whatever the
@@ -242,5 +244,5 @@ class BenchCore:
 
     # -- the record ----------------------------------------------------------------------------------
 
-    def record_row(self) -> list[float]:
+    def record_row(self) -> tuple[float, ...]:
         return schema.row(self)

@@ -18,14 +18,16 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from hil.bcu.node import COMMAND, STATUS, BcuNode, geometry
+from hil.bcu.node import COMMAND, STATUS, BcuNode
 from hil.bcu.node import INPUTS as BCU_INPUTS
+from hil.bcu.regen import BrakeGeometry
 from hil.config import BenchConfig, VehicleConfig
 from hil.io.can.bus import BusSettings, open_bus
 from hil.io.can.codec import Codec
 from hil.io.can.port import CanPort
 from hil.runtime.bench import INPUTS, MONITORED, Peer
 from hil.runtime.loop import Ticker
+from hil.units import RPM, kw_to_w
 
 log = logging.getLogger("hil.links")
 _embedded_ids = itertools.count()
@@ -57,6 +59,15 @@ class LinkRequest:
 # -- ports and nodes ---------------------------------------------------------------------------------
 
 
+def geometry(cfg: VehicleConfig) -> BrakeGeometry:
+    """The BCU's calibration: the brake and driveline numbers of the vehicle parameter set."""
+    p = cfg.plant
+    wb, m = p.wheel_brakes, p.motor
+    return BrakeGeometry(wb.front_cylinder_area_m2, wb.rear_cylinder_area_m2, wb.pad_friction_coefficient,
+                         wb.effective_radius_m, p.vehicle.final_drive_ratio, m.max_torque_nm,
+                         kw_to_w(m.max_power_kw), m.max_speed_rpm * RPM)
+
+
 def bench_port(bus_settings: BusSettings, codec: Codec, timeout_cycles: float,
                tap: Callable | None = None) -> CanPort:
     """The bench's side of the bus: the BCU's commands supervised, its status kept."""
@@ -64,13 +75,13 @@ def bench_port(bus_settings: BusSettings, codec: Codec, timeout_cycles: float,
 
 
 def bcu_node(bus_settings: BusSettings, codec: Codec, vehicle: VehicleConfig, algorithm: str,
-             timeout_cycles: float) -> BcuNode:
+             timeout_cycles: float) -> BcuNode[CanPort]:
     """Our BCU on a bus: its port (the bench's frames supervised) and the node, calibrated to `vehicle`."""
     port = CanPort(open_bus(bus_settings), codec, BCU_INPUTS, "BCU", timeout_cycles)
     return BcuNode(port, vehicle.regen, geometry(vehicle), algorithm)
 
 
-def serve_realtime(node: BcuNode, stop: threading.Event) -> None:
+def serve_realtime(node: BcuNode[CanPort], stop: threading.Event) -> None:
     """Our BCU on its own fixed cycle until stop: commands go out by send_periodic (the kernel's
     broadcast manager on socketcan), refreshed in place every cycle; a stall skips the missed cycles
     instead of bursting through them."""
@@ -98,7 +109,7 @@ def serve_realtime(node: BcuNode, stop: threading.Event) -> None:
         port.stop_cyclic()
 
 
-def serve_lockstep(node: BcuNode, stop: threading.Event, wait_s: float = LOCKSTEP_WAIT_S) -> None:
+def serve_lockstep(node: BcuNode[CanPort], stop: threading.Event, wait_s: float = LOCKSTEP_WAIT_S) -> None:
     """Answer each bench cycle at once, until stop (the bench idle or gone: nothing to answer)."""
     cycle = 0
     while not stop.is_set():

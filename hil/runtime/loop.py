@@ -9,8 +9,9 @@ import os
 import threading
 import time
 from array import array
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Any
 
 from hil.config import RealtimeConfig
 from hil.runtime.bench import BenchCore, Peer
@@ -33,7 +34,7 @@ class Timing:
     catchup_steps: int = 0  # steps run back-to-back to make up for lateness
     skipped_steps: int = 0  # missed steps beyond max_catchup_steps: the run's clock slipped by these
 
-    def report(self, sim_s: float) -> dict[str, float | int | str]:
+    def report(self, sim_s: float) -> dict[str, Any]:
         late = sorted(self.lateness_us)
 
         def q(p: float) -> float:
@@ -48,7 +49,7 @@ class Timing:
 
 MIN_SPEED, MAX_SPEED = 0.01, 100.0  # realtime clock scaling a run may ask for
 
-Recorder = Callable[[list[float]], None]
+Recorder = Callable[[tuple[float, ...]], None]
 
 
 class Ticker:

@@ -66,7 +66,7 @@ def run(bench: BenchConfig, scenario: ScenarioConfig | None, out_dir: Path, scen
     vehicle_path, algorithm, soc, steps = p.vehicle_path, p.algorithm, p.soc_pct, p.steps
     codec = Codec()
     recorder = RunRecorder(out_dir, COLUMNS, bench.record.can_log, bench.record.queue_size, unique_out)
-    config = {"bench": dataclasses.asdict(bench), "scenario": dataclasses.asdict(scenario) if scenario else None,
+    config: dict[str, Any] = {"bench": dataclasses.asdict(bench), "scenario": dataclasses.asdict(scenario) if scenario else None,
               "vehicle": str(vehicle_path), "algorithm": algorithm, "dbc": str(codec.path)}
     error = None
     timing = loop.Timing(bench.clock)

@@ -37,7 +37,7 @@ def summarize(core: BenchCore, scenario: ScenarioConfig | None, timing: Timing, 
     if error:
         checks.append(error)
     interrupted = planned_steps is not None and timing.steps < planned_steps and not error
-    if interrupted:
+    if interrupted and planned_steps is not None:
         checks.append(f"stopped at t = {core.t:.2f} s of {planned_steps * core.dt:.2f} s: the scenario did not "
                       "run to its end")
     if counts["timeout"]:
@@ -71,7 +71,7 @@ def scenario_rows(signals: dict[str, np.ndarray], duration_s: float, dt_s: float
 
 
 def judge(summary: dict[str, Any], criteria: tuple[Criterion, ...], signals: Mapping[str, np.ndarray],
-          others: Mapping[str, RunData] | None = None) -> list[Result]:
+          others: Mapping[str, RunData] | None = None) -> tuple[Result, ...]:
     """A scenario's criteria on a finished run: every result into the summary, failures into its checks
     and verdict. Criteria that compare with another run are judged only with `others` (the session's
     earlier runs by scenario name, which the pytest plugin has); a summary judged before without them

@@ -10,9 +10,10 @@ import re
 import signal
 import subprocess
 import sys
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import numpy as np
 import yaml
@@ -109,7 +110,8 @@ class Transport:
     def _write_config(self) -> Path:
         o = self.opts
         base = "udp_multicast"
-        bus: dict[str, Any] = {"interface": o.interface or "udp_multicast", "bitrate": 500000, "options": {}}
+        common: dict[str, Any] = {"interface": o.interface or "udp_multicast", "bitrate": 500000, "options": {}}
+        bus: dict[str, Any] | None = common
         if o.interface == "virtual":
             base, bus = "embedded", None
         elif self.wants_netns:
@@ -128,9 +130,9 @@ class Transport:
                 self.fallback_reason = reason
                 base, bus = "embedded", None
             else:
-                bus.update(channel=o.channel or self.group, options={"port": self.port})
+                bus = {**common, "channel": o.channel or self.group, "options": {"port": self.port}}
         else:
-            bus["channel"] = o.channel
+            bus = {**common, "channel": o.channel}
         data = yaml.safe_load((CONFIGS / "bench" / f"{base}.yaml").read_text(encoding="utf-8"))
         data["bus"] = bus
         if bus is not None:

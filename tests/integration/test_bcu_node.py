@@ -14,12 +14,12 @@ import time
 import can
 import pytest
 
-from hil.bcu.node import INPUTS, BcuNode, geometry
-from hil.runtime.links import serve_lockstep, serve_realtime
+from hil.bcu.node import INPUTS, BcuNode
 from hil.bcu.regen import Measurements, command
 from hil.io.can.bus import BusSettings, open_bus
-from hil.io.can.port import CanPort
 from hil.io.can.codec import Codec
+from hil.io.can.port import CanPort
+from hil.runtime.links import geometry, serve_lockstep, serve_realtime
 from tests.support import netns as ns
 
 CODEC = Codec()

@@ -5,7 +5,8 @@ otherwise in one QEMU guest (scripts/vcan_vm.sh) for the whole folder.
 
 To run it by hand on a host with vcan:  sudo modprobe vcan && sudo ip link add dev vcan0 type vcan &&
 sudo ip link set up vcan0 && HIL_SOCKETCAN_TIER=1 pytest tests/socketcan;  without:
-VM_ENV=HIL_SOCKETCAN_TIER HIL_SOCKETCAN_TIER=1 scripts/vcan_vm.sh run "$PWD/.venv/bin/python -m pytest -q tests/socketcan"
+VM_ENV=HIL_SOCKETCAN_TIER HIL_SOCKETCAN_TIER=1
+scripts/vcan_vm.sh run "$PWD/.venv/bin/python -m pytest -q tests/socketcan" (one command line)
 """
 
 from __future__ import annotations

@@ -5,7 +5,8 @@ from __future__ import annotations
 import ctypes
 import os
 import threading
-from typing import Callable, TypeVar
+from collections.abc import Callable
+from typing import TypeVar
 
 from hil.testing.netns import create, delete, exec_prefix, unavailable_reason  # the plugin's own helper
 

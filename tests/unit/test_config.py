@@ -303,7 +303,7 @@ def test_malformed_yaml_names_file_and_line(write_replaced):
     assert "not valid YAML" in message
     assert "line" in message
     # the unclosed bracket is on mass_kg's line; the parser notices it at the next token (next line)
-    mass_line = BASE_TEXT.splitlines().index(next(l for l in BASE_TEXT.splitlines() if "mass_kg:" in l)) + 1
+    mass_line = BASE_TEXT.splitlines().index(next(line for line in BASE_TEXT.splitlines() if "mass_kg:" in line)) + 1
     assert f"line {mass_line}:" in message or f"line {mass_line + 1}:" in message
 
 

@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from hil.criteria import CriteriaError, RunData, evaluate, parse_criteria, report, unit_of, verdict
-from hil.runtime.bench import COLUMNS
+from hil.io.record.schema import COLUMNS
 
 SUMMARY_KEYS = ("duration_s", "distance_km", "regen_energy_wh", "soc_start", "soc_end", "speed_error_max_kmh",
                 "can_tx", "verdict")

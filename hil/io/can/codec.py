@@ -8,9 +8,10 @@ took 10 us a frame, 40 % of a lockstep cycle's CAN work). Tests hold the two equ
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Mapping, NamedTuple
+from typing import NamedTuple
 
 import cantools
 from cantools.database.can import Message
@@ -106,6 +107,8 @@ class Codec:
             self.db = cantools.database.load_file(str(self.path))  # strict: overlapping signals are an error
         except (cantools.database.Error, UnicodeDecodeError) as e:
             raise DbcError(f"{self.path}: not a DBC file cantools can load: {e}") from None
+        if not isinstance(self.db, cantools.database.can.Database):
+            raise DbcError(f"{self.path}: not a CAN database (a diagnostics file?)")
         try:
             self._by_name = {m.name: _spec(m) for m in self.db.messages}
         except DbcError as e:
@@ -168,7 +171,7 @@ class Codec:
             counter = data[1] & 0x0F
             if data[0] != profile2_crc(data, spec.data_ids[counter]):
                 raise FrameError("crc", f"{spec.name}: E2E CRC mismatch (counter {counter})")
-        raw = spec.message.decode(bytes(data), decode_choices=False)
+        raw: Mapping[str, float] = spec.message.decode(bytes(data), decode_choices=False)  # type: ignore[assignment]
         values = {}
         in_range = True
         for sig in spec.payload:

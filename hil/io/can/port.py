@@ -4,7 +4,8 @@ values cross it as named fields of the signal map (hil/io/can/signals.py)."""
 from __future__ import annotations
 
 import logging
-from typing import Any, Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
+from typing import Any
 
 import can
 
@@ -54,6 +55,7 @@ class CanPort:
         self.bus = bus
         self.codec = codec
         self.signals = SignalMap(codec)
+        self._maps = self.signals.maps
         self.log = log or logging.getLogger(f"hil.can.{who}")
         names = tuple(inputs)
         self.supervisor = Supervisor((codec.spec(n) for n in names), who, timeout_cycles, recovery_frames,
@@ -91,12 +93,12 @@ class CanPort:
     def send_fields(self, name: str, fields: Mapping[str, Any], counter: int | None = None,
                     timestamp: float = 0.0) -> int:
         """send() of named field values (hil/io/can/signals.py converts them to the DBC's units)."""
-        return self.send(name, self.signals[name].to_wire(fields), counter, timestamp)
+        return self.send(name, self._maps[name].to_wire(fields), counter, timestamp)
 
     def fields(self, name: str) -> dict[str, Any] | None:
         """The newest usable frame of `name` as named fields; None before the first one."""
         d = self.latest.get(name)
-        return None if d is None else self.signals[name].from_wire(d.values)
+        return None if d is None else self._maps[name].from_wire(d.values)
 
     def start_cyclic(self, name: str, fields: Mapping[str, Any]) -> CyclicMessage:
         """Send `name` every DBC cycle time from now on, its field values replaced by update()."""

@@ -22,10 +22,6 @@ def _same(x: float) -> float:
     return x
 
 
-def _flag_to_wire(x: Any) -> float:
-    return 1.0 if x else 0.0
-
-
 def _flag_from_wire(x: float) -> bool:
     return x == 1.0
 
@@ -47,7 +43,7 @@ def _f(signal: str, name: str, to_wire: Callable[[Any], float] = _same,
 
 
 def _flag(signal: str, name: str) -> Field:
-    return Field(signal, name, _flag_to_wire, _flag_from_wire)
+    return Field(signal, name, _same, _flag_from_wire)  # a bool goes out as it is: the codec takes float(True)
 
 
 # every payload signal of dbc/hil_bench.dbc, by message (E2E counter and CRC are the codec's)
@@ -74,26 +70,40 @@ FIELDS: dict[str, tuple[Field, ...]] = {
 
 
 class MessageMap:
-    """One message's fields: named values to the DBC's signals and back."""
+    """One message's fields: named values to the DBC's signals and back (on every frame: the identity
+    conversions are skipped, not called)."""
 
-    __slots__ = ("name", "spec", "fields")
+    __slots__ = ("name", "spec", "fields", "_to", "_from", "_by_name")
 
     def __init__(self, spec: MessageSpec, fields: tuple[Field, ...]) -> None:
         self.name = spec.name
         self.spec = spec
         self.fields = fields
+        self._to = tuple((f.signal, f.name, None if f.to_wire is _same else f.to_wire) for f in fields)
+        self._from = tuple((f.signal, f.name, None if f.from_wire is _same else f.from_wire) for f in fields)
+        self._by_name = {f.name: f for f in fields}
 
     def to_wire(self, values: Mapping[str, Any]) -> dict[str, float]:
         """Named values (every field of the message) as the DBC's physical values."""
-        return {f.signal: f.to_wire(values[f.name]) for f in self.fields}
+        out: dict[str, float] = {}
+        for signal, name, convert in self._to:
+            x = values[name]
+            out[signal] = x if convert is None else convert(x)
+        return out
 
     def from_wire(self, values: Mapping[str, float]) -> dict[str, Any]:
         """A decoded frame's values as named fields; NaN ("not available") stays NaN."""
         out: dict[str, Any] = {}
-        for f in self.fields:
-            x = values[f.signal]
-            out[f.name] = x if math.isnan(x) else f.from_wire(x)
+        for signal, name, convert in self._from:
+            x = values[signal]
+            out[name] = x if convert is None or x != x else convert(x)
         return out
+
+    def value(self, values: Mapping[str, float], name: str) -> Any:
+        """One field of a decoded frame."""
+        f = self._by_name[name]
+        x = values[f.signal]
+        return x if x != x else f.from_wire(x)
 
 
 class SignalMap:
@@ -102,7 +112,7 @@ class SignalMap:
 
     def __init__(self, codec: Codec, fields: Mapping[str, tuple[Field, ...]] = FIELDS) -> None:
         self.codec = codec
-        self._maps: dict[str, MessageMap] = {}
+        self.maps: dict[str, MessageMap] = {}
         for name, message_fields in fields.items():
             try:
                 spec = codec.spec(name)
@@ -114,10 +124,10 @@ class SignalMap:
             if missing or unknown:
                 raise DbcError(f"{codec.path}: {name} has signals {', '.join(spec.payload)}; the bench expects "
                                f"{', '.join(f.signal for f in message_fields)}")
-            self._maps[name] = MessageMap(spec, message_fields)
+            self.maps[name] = MessageMap(spec, message_fields)
 
     def __getitem__(self, name: str) -> MessageMap:
-        return self._maps[name]
+        return self.maps[name]
 
 
 class SendSchedule:

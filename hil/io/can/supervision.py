@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import enum
 import logging
+from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Iterable
 
 from hil.io.can.codec import COUNTER_MODULO, MessageSpec
 
@@ -19,6 +19,11 @@ class Fault(enum.Flag):
     INVALID = enum.auto()  # a signal the frame marks not available, or outside its physical range
 
 
+def _key(f: Fault) -> str:
+    """A fault's name in counts() and active_faults(): "timeout", "crc", ..."""
+    return str(f.name).lower()
+
+
 @dataclass
 class InputState:
     spec: MessageSpec
@@ -29,7 +34,7 @@ class InputState:
     good_streak: int = 0
     fault: Fault = Fault.TIMEOUT  # nothing received yet: faulted, but not counted as an episode
     episodes: int = 0
-    counts: dict[str, int] = field(default_factory=lambda: {f.name.lower(): 0 for f in Fault if f.name != "NONE"})
+    counts: dict[str, int] = field(default_factory=lambda: {_key(f): 0 for f in Fault if f})
 
 
 class Supervisor:
@@ -118,6 +123,11 @@ class Supervisor:
             out |= st.fault
         return out
 
+    def active_faults(self) -> frozenset[str]:
+        """The names of the faults present now ("timeout", "crc", "counter", "dlc", "invalid")."""
+        f = self.faults
+        return frozenset(_key(k) for k in Fault if k and k in f)
+
     def counts(self) -> dict[str, int]:
         """Fault events by kind, summed over inputs (waiting for the first frame is not counted)."""
         total: dict[str, int] = {}
@@ -131,10 +141,10 @@ class Supervisor:
         st.good_streak = 0
         if kind in st.fault:
             if kind != Fault.TIMEOUT:
-                st.counts[kind.name.lower()] += 1
+                st.counts[_key(kind)] += 1
             return
-        st.counts[kind.name.lower()] += 1
+        st.counts[_key(kind)] += 1
         if not st.fault:  # a new episode: log it once
             st.episodes += 1
-            self.log.warning("%s: input %s faulted (%s): %s", self.who, st.spec.name, kind.name.lower(), why)
+            self.log.warning("%s: input %s faulted (%s): %s", self.who, st.spec.name, _key(kind), why)
         st.fault |= kind

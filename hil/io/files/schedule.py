@@ -52,7 +52,7 @@ def load_schedule(name_or_path: str | os.PathLike[str]) -> Schedule:
     return read_schedule_csv(text, where=str(path), name=path.stem, source=f"user file {path}")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _load_builtin(name: str) -> Schedule:
     """Builtins are immutable, so each is parsed once per process."""
     if name in _GENERATED:

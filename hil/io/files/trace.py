@@ -9,10 +9,10 @@ import os
 import re
 import struct
 import zlib
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import NamedTuple, TextIO
+from typing import NamedTuple, TextIO, cast
 
 import can
 import cantools
@@ -47,9 +47,9 @@ RECORD_BRAKE_COLUMN = "brake_pedal_force_n"
 ACCELERATOR_COLUMNS: dict[str, float] = {"accelerator": 1.0}
 TARGET_SPEED_COLUMNS: dict[str, float] = {"target_speed_kmh": 1.0 / 3.6, "target_speed_mps": 1.0}
 # A column whose name starts like this means that quantity: without an accepted unit it is an error.
-_STEMS = {"time": ("time",), "brake": ("brake", "pedal", "pressure", "master_cyl", "mc_"),
+_STEMS: dict[str, tuple[str, ...]] = {"time": ("time",), "brake": ("brake", "pedal", "pressure", "master_cyl", "mc_"),
           "accelerator": ("accelerator",), "target speed": ("target_speed",)}
-_ACCEPTED = {"time": TIME_COLUMNS, "brake": BRAKE_COLUMNS, "accelerator": ACCELERATOR_COLUMNS,
+_ACCEPTED: dict[str, Mapping[str, object]] = {"time": TIME_COLUMNS, "brake": BRAKE_COLUMNS, "accelerator": ACCELERATOR_COLUMNS,
              "target speed": TARGET_SPEED_COLUMNS}
 
 DBC_PRESSURE_UNITS: dict[str, float] = {"bar": 1.0, "kpa": 0.01}  # a user DBC signal's unit, to bar
@@ -221,9 +221,10 @@ def _read_csv(path: Path, where: str) -> _Samples:
     _check_names(names, header, where, header_line)
     time_col = _one(names, TIME_COLUMNS, "time", where, header_line, required=True)
     if RECORD_BRAKE_COLUMN in names:
-        brake_col = names.index(RECORD_BRAKE_COLUMN)
+        brake_col: int | None = names.index(RECORD_BRAKE_COLUMN)
     else:
         brake_col = _one(names, BRAKE_COLUMNS, "brake", where, header_line, required=True)
+    assert time_col is not None and brake_col is not None  # required=True raises instead
     acc_col = _one(names, ACCELERATOR_COLUMNS, "accelerator", where, header_line)
     target_col = _one(names, TARGET_SPEED_COLUMNS, "target speed", where, header_line)
     if len(rows) == 1:
@@ -293,6 +294,8 @@ def _decoder(dbc: str | os.PathLike[str] | None, signal: str | None) -> _Decoder
         db = cantools.database.load_file(str(dbc))
     except (OSError, cantools.database.UnsupportedDatabaseFormatError, ValueError) as e:
         raise TraceError(f"{dbc}: cannot load the DBC: {e}") from None
+    if not isinstance(db, cantools.database.can.Database):
+        raise TraceError(f"{dbc}: not a CAN database (a diagnostics file?)")
     message, sig = _find_signal(db, str(dbc), signal)
     unit = (sig.unit or "").strip()
     if unit.lower() not in DBC_PRESSURE_UNITS:
@@ -301,10 +304,10 @@ def _decoder(dbc: str | os.PathLike[str] | None, signal: str | None) -> _Decoder
     factor = DBC_PRESSURE_UNITS[unit.lower()]
     sna = [raw * sig.scale + sig.offset for raw, label in (sig.choices or {}).items() if str(label) == "SNA"]
 
-    def decode_user(data: bytes) -> float:
+    def decode_user(data: bytes) -> float | None:
         if len(data) != message.length:
             raise ValueError(f"{message.name}: {len(data)} data bytes, the DBC says {message.length}")
-        raw = message.decode(bytes(data), decode_choices=False).get(sig.name)
+        raw = cast(dict[str, float], message.decode(bytes(data), decode_choices=False)).get(sig.name)
         if raw is None:
             return None  # a multiplexed frame that carries other signals
         x = float(raw)
@@ -359,8 +362,9 @@ def _frames(path: Path, where: str, fmt: str) -> Iterator[tuple[int | None, can.
     if fmt in ("candump", "asc"):
         with open(path, encoding="utf-8") as f:
             lines = _Lines(f)
-            reader = can.CanutilsLogReader(lines) if fmt == "candump" else can.ASCReader(lines)
-            frames = iter(reader)
+            # python-can's text readers only iterate over their file: our line counter stands in for it
+            text = cast(TextIO, lines)
+            frames = iter(can.CanutilsLogReader(text) if fmt == "candump" else can.ASCReader(text))
             while True:
                 try:
                     msg = next(frames)
@@ -376,7 +380,7 @@ def _frames(path: Path, where: str, fmt: str) -> Iterator[tuple[int | None, can.
         raise TraceError(f"{where}: reading MF4 needs asammdf; install the optional extra: "
                          f"pip install 'hil-bench[mf4]'")
     k = 0
-    reader = None
+    reader: can.BLFReader | can.MF4Reader | None = None
     corrupt: tuple[type[BaseException], ...] = (BLFParseError, struct.error, zlib.error, ValueError)
     if fmt == "mf4":
         from asammdf.blocks.utils import MdfException  # not a file asammdf can read

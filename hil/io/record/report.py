@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 import yaml
@@ -142,7 +143,8 @@ def _figure(runs: Sequence[Run], path: Path, title: str) -> None:
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.4)
         keys = ([Line2D([], [], color="black", ls="--", label="target")] if ax is axes[0] else []) + [
-            Line2D([], [], color="grey", ls=ls, label=lab, **style) for _, _, ls, lab, style in lines]
+            Line2D([], [], color="grey", ls=ls, label=lab, **style)  # type: ignore[arg-type]  # style: lw, alpha
+            for _, _, ls, lab, style in lines]
         if len(keys) > 1:  # a key of line styles, outside the axes so it never hides a curve
             ax.legend(handles=keys, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
     axes[1].axhline(0.0, color="black", lw=0.6)

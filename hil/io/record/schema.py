@@ -4,7 +4,7 @@ bench, and the numbers of summary.json (the names a scenario's criteria may use)
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, NamedTuple, Protocol
+from typing import NamedTuple, Protocol
 
 from hil.plant.plant import PlantInputs, PlantState
 from hil.units import KMH_PER_MPS, RPM
@@ -27,48 +27,46 @@ class Column(NamedTuple):
     name: str  # the unit is the name's suffix
     unit: str
     doc: str
-    get: Callable[[Any], float]  # of a BenchView
+    get: str  # the getter: an expression of `b`, a BenchView (compiled below, all columns into one function)
 
 
 COLUMNS_SPEC: tuple[Column, ...] = (
-    Column("t_s", "s", "simulated time", lambda b: b.t),
-    Column("target_speed_kmh", "km/h", "the schedule's speed", lambda b: b.target_mps * KMH_PER_MPS),
-    Column("speed_kmh", "km/h", "vehicle speed", lambda b: b.state.speed_mps * KMH_PER_MPS),
-    Column("distance_m", "m", "distance travelled", lambda b: b.state.distance_m),
-    Column("accelerator", "1", "drive pedal opening 0..1", lambda b: b.inputs.accelerator),
-    Column("brake_pedal_force_n", "N", "brake pedal force", lambda b: b.inputs.brake_pedal_force_n),
-    Column("master_cylinder_bar", "bar", "master cylinder pressure", lambda b: b.state.master_cylinder_bar),
-    Column("sensor_bar", "bar", "the emulated sensor's reading (NaN: not available)", lambda b: b.reading),
-    Column("front_bar", "bar", "front wheel cylinder pressure", lambda b: b.state.front_bar),
-    Column("rear_bar", "bar", "rear wheel cylinder pressure", lambda b: b.state.rear_bar),
-    Column("accumulator_bar", "bar", "accumulator pressure", lambda b: b.state.accumulator_bar),
-    Column("pump_on", "1", "pump driver output", lambda b: float(b.inputs.pump_on)),
+    Column("t_s", "s", "simulated time", "b.t"),
+    Column("target_speed_kmh", "km/h", "the schedule's speed", "b.target_mps * KMH_PER_MPS"),
+    Column("speed_kmh", "km/h", "vehicle speed", "b.state.speed_mps * KMH_PER_MPS"),
+    Column("distance_m", "m", "distance travelled", "b.state.distance_m"),
+    Column("accelerator", "1", "drive pedal opening 0..1", "b.inputs.accelerator"),
+    Column("brake_pedal_force_n", "N", "brake pedal force", "b.inputs.brake_pedal_force_n"),
+    Column("master_cylinder_bar", "bar", "master cylinder pressure", "b.state.master_cylinder_bar"),
+    Column("sensor_bar", "bar", "the emulated sensor's reading (NaN: not available)", "b.reading"),
+    Column("front_bar", "bar", "front wheel cylinder pressure", "b.state.front_bar"),
+    Column("rear_bar", "bar", "rear wheel cylinder pressure", "b.state.rear_bar"),
+    Column("accumulator_bar", "bar", "accumulator pressure", "b.state.accumulator_bar"),
+    Column("pump_on", "1", "pump driver output", "float(b.inputs.pump_on)"),
     Column("valve_active", "1", "reducing valve regulating (0: pass-through)",
-           lambda b: float(b.inputs.front_valve_active)),
+           "float(b.inputs.front_valve_active)"),
     Column("front_command_bar", "bar", "valve driver's front pressure set point",
-           lambda b: b.inputs.front_pressure_command_bar),
+           "b.inputs.front_pressure_command_bar"),
     Column("regen_request_nm", "N m", "regen torque applied from the BCU's request",
-           lambda b: b.inputs.regen_torque_request_nm),
-    Column("regen_torque_nm", "N m", "regen torque the motor gave", lambda b: b.state.regen_torque_nm),
-    Column("motor_torque_nm", "N m", "motor torque", lambda b: b.state.motor_torque_nm),
-    Column("engine_torque_nm", "N m", "engine torque", lambda b: b.state.engine_torque_nm),
-    Column("engine_speed_rpm", "rpm", "engine (and motor) shaft speed", lambda b: b.state.engine_speed_rad_s / RPM),
-    Column("ratio", "1", "CVT ratio", lambda b: b.state.ratio),
-    Column("soc_pct", "%", "battery state of charge", lambda b: b.state.soc * 100.0),
-    Column("battery_power_w", "W", "battery terminal power, positive discharging", lambda b: b.state.battery_power_w),
-    Column("fuel_g", "g", "fuel used", lambda b: b.state.fuel_g),
-    Column("front_brake_torque_nm", "N m", "front axle friction torque", lambda b: b.state.front_brake_torque_nm),
-    Column("rear_brake_torque_nm", "N m", "rear axle friction torque", lambda b: b.state.rear_brake_torque_nm),
-    Column("bcu_healthy", "1", "the BCU's commands pass supervision", lambda b: float(b.bcu_healthy)),
+           "b.inputs.regen_torque_request_nm"),
+    Column("regen_torque_nm", "N m", "regen torque the motor gave", "b.state.regen_torque_nm"),
+    Column("motor_torque_nm", "N m", "motor torque", "b.state.motor_torque_nm"),
+    Column("engine_torque_nm", "N m", "engine torque", "b.state.engine_torque_nm"),
+    Column("engine_speed_rpm", "rpm", "engine (and motor) shaft speed", "b.state.engine_speed_rad_s / RPM"),
+    Column("ratio", "1", "CVT ratio", "b.state.ratio"),
+    Column("soc_pct", "%", "battery state of charge", "b.state.soc * 100.0"),
+    Column("battery_power_w", "W", "battery terminal power, positive discharging", "b.state.battery_power_w"),
+    Column("fuel_g", "g", "fuel used", "b.state.fuel_g"),
+    Column("front_brake_torque_nm", "N m", "front axle friction torque", "b.state.front_brake_torque_nm"),
+    Column("rear_brake_torque_nm", "N m", "rear axle friction torque", "b.state.rear_brake_torque_nm"),
+    Column("bcu_healthy", "1", "the BCU's commands pass supervision", "float(b.bcu_healthy)"),
 )
 COLUMNS: tuple[str, ...] = tuple(c.name for c in COLUMNS_SPEC)
 UNITS: dict[str, str] = {c.name: c.unit for c in COLUMNS_SPEC}
-_GETTERS = tuple(c.get for c in COLUMNS_SPEC)
-
-
-def row(bench: BenchView) -> list[float]:
-    """One signals.csv row, in COLUMNS order."""
-    return [get(bench) for get in _GETTERS]
+# one function for the whole row, made from the getters once: a row costs what a hand-written tuple does
+row: Callable[[BenchView], tuple[float, ...]] = eval(  # noqa: S307 (our own constant expressions)
+    "lambda b: (" + ", ".join(c.get for c in COLUMNS_SPEC) + ",)", {"KMH_PER_MPS": KMH_PER_MPS, "RPM": RPM})
+row.__doc__ = "One signals.csv row of a BenchView, in COLUMNS order."
 
 
 # the numbers of summary.json: what a scenario's criteria may name

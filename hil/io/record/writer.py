@@ -9,8 +9,9 @@ import queue
 import shutil
 import threading
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import can
 import numpy as np

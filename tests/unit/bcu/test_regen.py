@@ -38,7 +38,7 @@ NM_PER_BAR = 36.48  # front axle, hand-computed above
 N = 5.763
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def car(name: str):
     """(RegenParams, BrakeGeometry) of a shipped parameter set."""
     cfg = load_vehicle(name)

@@ -10,8 +10,7 @@ from scipy.integrate import solve_ivp
 
 from hil.io.files.schedule import load_schedule
 from hil.plant import driver
-from hil.plant.plant import (INTEGRATORS, MechInputs, Plant, PlantInputs, compiled_derivatives,
-                             reference_derivatives)
+from hil.plant.plant import INTEGRATORS, MechInputs, Plant, PlantInputs, compiled_derivatives, reference_derivatives
 
 BLOCK = 100  # steps per held block: 100 ms, so scipy has 600 smooth pieces to integrate, not 60 000
 
@@ -53,7 +52,7 @@ def test_sixty_seconds_of_udds_match_solve_ivp(car10, method):
     y = list(start[0])
     ref = []
     for h in held:
-        sol = solve_ivp(lambda _t, s: f(s[0], s[1], s[2], h), (0.0, BLOCK * 1e-3), y, method="RK45",
+        sol = solve_ivp(lambda _t, s, h=h: f(s[0], s[1], s[2], h), (0.0, BLOCK * 1e-3), y, method="RK45",
                         rtol=1e-9, atol=[1e-9, 1e-10, 1e-12, 1e-9])
         y = list(sol.y[:, -1])
         y[0] = max(y[0], 0.0)

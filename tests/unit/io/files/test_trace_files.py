@@ -13,7 +13,7 @@ import pytest
 
 from hil.io.can.codec import Codec
 from hil.io.files.trace import Trace, TraceError, load_trace, resample
-from hil.runtime.bench import COLUMNS
+from hil.io.record.schema import COLUMNS
 
 CODEC = Codec()
 # MasterCylPressure is 16 bits of 0.01 bar: a decoded value is within half a step of the one encoded

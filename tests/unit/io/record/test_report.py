@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from hil.io.record.report import ReportError, write_report
-from hil.runtime.bench import COLUMNS
+from hil.io.record.schema import COLUMNS
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -83,7 +83,7 @@ def test_two_runs_give_a_readable_figure_and_a_table_with_the_right_numbers(tmp_
     md = md_path.read_text(encoding="utf-8")
     rows = table_rows(md)
     assert set(rows) == {"run_I", "run_II"}
-    head = [c.strip() for c in next(l for l in md.splitlines() if l.startswith("| run |")).strip("|").split("|")]
+    head = [c.strip() for c in next(line for line in md.splitlines() if line.startswith("| run |")).strip("|").split("|")]
     row_i, row_ii = (dict(zip(head, rows[k])) for k in ("run_I", "run_II"))
     assert row_i["regen share [%]"] == "25.0" and row_ii["regen share [%]"] == "35.0"
     assert row_i["algorithm"] == "I" and row_ii["algorithm"] == "II" and row_i["vehicle"] == "yeo2002_30kw"
