@@ -40,10 +40,10 @@ class BcuConfig:
 
 @dataclass(frozen=True)
 class RigConfig:
-    sensor_range_max_bar: float = param("master cylinder pressure sensor full scale (DESIGN.md: 250 bar)", gt=0)
-    sensor_adc_bits: int = param("sensor ADC resolution (DESIGN.md: 12 bit)", ge=1, le=24)
-    sensor_lag_s: float = param("sensor lag (DESIGN.md: 2 ms)", ge=0)
-    sensor_noise_bar: float = param("sensor noise standard deviation (DESIGN.md: 0.05 bar)", ge=0)
+    sensor_range_max_bar: float = param("master cylinder pressure sensor full scale (docs/model.md#pressure-sensor: 250 bar)", gt=0)
+    sensor_adc_bits: int = param("sensor ADC resolution (12 bit)", ge=1, le=24)
+    sensor_lag_s: float = param("sensor lag (2 ms)", ge=0)
+    sensor_noise_bar: float = param("sensor noise standard deviation (0.05 bar)", ge=0)
     sensor_seed: int = param("seed of the sensor's noise generator (same seed, same run)", ge=0)
     pump_on_below_bar: float = param("accumulator pump starts below (paper: 100 bar)", gt=0)
     pump_off_above_bar: float = param("accumulator pump stops above (paper: 120 bar)", gt=0)

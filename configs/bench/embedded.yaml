@@ -10,7 +10,7 @@ bcu:
   reply_timeout_s: 2.0  # lockstep: a BCU that does not answer a cycle in 2 s fails the run
   startup_timeout_s: 30.0
 plant_rate_hz: 1000        # plant step 1 ms
-rig:                       # emulated rig hardware (DESIGN.md defaults)
+rig:                       # emulated rig hardware (docs/model.md#emulated-rig)
   sensor_range_max_bar: 250.0
   sensor_adc_bits: 12
   sensor_lag_s: 0.002

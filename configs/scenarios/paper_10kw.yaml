@@ -20,7 +20,7 @@ criteria:
     signal: regen_torque_nm
     stat: max
     min: 24.5
-  # The paper reads 3-5 bar. With eq. (3) as DESIGN.md states it (T_R shared by the two front wheels)
+  # The paper reads 3-5 bar. With eq. (3) as docs/model.md#eq-3-pressure-reduction states it (T_R shared by the two front wheels)
   # and its defaults (A 2.4e-3 m^2, mu 0.38, r 0.10 m), 25 N m at the CVT's overdrive ratio 0.46-0.55
   # is dP = i N T_REG / (4 A mu r) = 1.8-2.2 bar: half the paper's figure, which is what eq. (3) gives
   # with T_R applied at one wheel. The bound holds the model to its own eq. (3) instead of loosening it.
@@ -63,7 +63,7 @@ criteria:
     description: "rear pressure stays while the driver holds the pedal after the stop (Fig. 12d)"
     signal: rear_bar
     minus: master_cylinder_bar
-    stat: mean  # the rear line's 30 ms lag is seen while the pedal moves; on average it follows
+    stat: mean  # the rear line's lags (15 ms and 12 ms in series) are seen while the pedal moves; on average it follows
     when: [{signal: speed_kmh, lt: 0.1}, {signal: master_cylinder_bar, gt: 1.0}]
     min: -0.3
     max: 0.3

@@ -1,9 +1,9 @@
-# Parallel HEV with a metal-belt CVT and a 10 kW motor: Yeo & Kim (2002), Table 1 and Fig. 12.
+# Parallel HEV with a metal-belt CVT and a 30 kW motor: Yeo & Kim (2002), Table 1 and Fig. 13.
 # Values the paper gives are marked (Table 1) or (paper); every other value is an assumption of this
-# project (defaults of DESIGN.md where it names one, else typical of a 1.6 l compact car of the era).
+# project (our chosen defaults, else typical of a 1.6 l compact car of the era: docs/model.md#parameter-sources).
 # Units are in the key names.
 name: yeo2002_30kw
-source: "Yeo H, Kim H (2002) Proc IMechE Part D 216:855-864, Table 1; open values: hil-bench DESIGN.md"
+source: "Yeo H, Kim H (2002) Proc IMechE Part D 216:855-864, Table 1; open values: hil-bench docs/model.md"
 soc_initial_pct: 60.0
 
 plant:
@@ -13,8 +13,8 @@ plant:
     frontal_area_m2: 1.964                # (Table 1)
     drag_coefficient: 0.346               # (Table 1)
     tyre_radius_m: 0.279                  # (Table 1)
-    rolling_resistance_coefficient: 0.010 # DESIGN.md
-    air_density_kg_m3: 1.2                # DESIGN.md
+    rolling_resistance_coefficient: 0.010 # chosen default, docs/model.md#vehicle
+    air_density_kg_m3: 1.2                # chosen default, docs/model.md#vehicle
     gravity_m_s2: 9.81
     wheel_inertia_kg_m2: 2.8              # four wheels with tyres and discs
     final_drive_ratio: 5.763              # (Table 1)
@@ -47,7 +47,7 @@ plant:
     windage_loss_w_per_rad3_s3: 6.0e-6
     inverter_loss_w: 120.0
   battery:
-    capacity_kwh: 1.5                     # DESIGN.md: 1.5 kWh NiMH pack, 240 cells
+    capacity_kwh: 1.5                     # chosen default: 1.5 kWh NiMH pack, 240 cells (docs/model.md#battery)
     soc_min_pct: 20.0
     soc_max_pct: 95.0
     soc_table_pct:   [0,     10,    20,    30,    40,    50,    60,    70,    80,    90,    100]
@@ -86,10 +86,10 @@ plant:
     spring2_gap_mm: 5.7
     max_travel_mm: 20.0
   wheel_brakes:
-    front_cylinder_area_m2: 2.4e-3        # DESIGN.md: 55 mm piston, gives the paper's 3-5 bar dP
+    front_cylinder_area_m2: 2.4e-3        # chosen default, 55 mm piston: dP 1.8-2.2 bar (docs/model.md#eq-3-pressure-reduction)
     rear_cylinder_area_m2: 2.4e-3         # evenly distributed front/rear (paper's assumption)
-    pad_friction_coefficient: 0.38        # DESIGN.md
-    effective_radius_m: 0.10              # DESIGN.md
+    pad_friction_coefficient: 0.38        # chosen default, docs/model.md#wheel-brakes
+    effective_radius_m: 0.10              # chosen default, docs/model.md#wheel-brakes
     pv_pressure_bar:   [0, 5,   10,  20,  40,  60,  100, 150]
     pv_front_axle_cm3: [0, 1.0, 1.6, 2.3, 3.1, 3.7, 4.6, 5.5]
     pv_rear_axle_cm3:  [0, 0.8, 1.3, 1.9, 2.6, 3.1, 3.9, 4.7]
@@ -98,11 +98,11 @@ plant:
     ideal_distribution: false             # paper: braking evenly distributed front and rear
     front_static_load_fraction: 0.60
   reducing_valve:
-    lag_s: 0.020                          # DESIGN.md
+    lag_s: 0.020                          # chosen default, docs/model.md#reducing-valve
     rate_limit_bar_s: 500.0
   accumulator:
     gas_volume_l: 0.30
-    precharge_bar: 80.0                   # DESIGN.md
+    precharge_bar: 80.0                   # chosen default, docs/model.md#accumulator
     polytropic_index: 1.0                 # isothermal: the pump cycles over seconds
     pump_flow_cm3_s: 4.0
     relief_bar: 150.0
@@ -110,8 +110,8 @@ plant:
     initial_bar: 110.0
 
 regen:
-  v1_kmh: 10.0                            # DESIGN.md
-  v2_kmh: 20.0                            # DESIGN.md
+  v1_kmh: 10.0                            # chosen default, docs/model.md#weight-factors
+  v2_kmh: 20.0                            # chosen default, docs/model.md#weight-factors
   soc_full_weight_pct: 80.0               # (paper, Fig. 3a)
   soc_zero_weight_pct: 90.0               # (paper, Fig. 3a)
   torque_fraction_of_max: 0.5             # (paper: half of the maximum motor torque)

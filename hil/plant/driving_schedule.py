@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hil.errors import HilError
+from hil.plant.table import Table
 
 __all__ = [
     "BUILTIN",
@@ -102,7 +103,7 @@ class Schedule:
     time_s: tuple[float, ...]
     speed_mps: tuple[float, ...]
     source: str
-    _grid_mps: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    _speed: Table = field(init=False, repr=False, compare=False)
     _slope_mps2: tuple[float, ...] = field(init=False, repr=False, compare=False)
     _x_end: float = field(init=False, repr=False, compare=False)
 
@@ -117,7 +118,7 @@ class Schedule:
         object.__setattr__(self, "time_s", time_s)
         object.__setattr__(self, "speed_mps", speed_mps)
         grid_mps, slope_mps2 = _resample(np.asarray(time_s), np.asarray(speed_mps))
-        object.__setattr__(self, "_grid_mps", grid_mps)
+        object.__setattr__(self, "_speed", Table.on_grid(0.0, GRID_RATE_HZ, grid_mps))
         object.__setattr__(self, "_slope_mps2", slope_mps2)
         object.__setattr__(self, "_x_end", time_s[-1] * GRID_RATE_HZ)
 
@@ -156,15 +157,9 @@ class Schedule:
 
     def speed_at(self, t: float) -> float:
         """Target speed [m/s] at time t [s]; clamped to the first/last sample outside the schedule."""
-        x = t * GRID_RATE_HZ
-        if x <= 0.0:
-            return self.speed_mps[0]
-        if x >= self._x_end:
-            return self.speed_mps[-1]
-        i = int(x)
-        grid = self._grid_mps
-        left = grid[i]
-        return left + (grid[i + 1] - left) * (x - i)
+        if t * GRID_RATE_HZ >= self._x_end:
+            return self.speed_mps[-1]  # the last sample, also where the grid's last cell reaches past it
+        return self._speed(t)
 
     def accel_at(self, t: float) -> float:
         """Target acceleration [m/s^2]: slope of the segment at t (right-hand at a knot), 0 outside."""

@@ -22,7 +22,7 @@ class MotorParams:
 
     @property
     def base_speed_rad_s(self) -> float:
-        """Corner of Fig. 2: constant torque below, constant power above (DESIGN.md: P_max / T_max)."""
+        """Corner of Fig. 2: constant torque below, constant power above (docs/model.md#motor: P_max / T_max)."""
         return self.max_power_kw * 1e3 / self.max_torque_nm
 
 

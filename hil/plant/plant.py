@@ -21,6 +21,7 @@ from hil.plant.motor import MotorParams
 from hil.plant.reducing_valve import ReducingValveParams, regulated_pressure_bar
 from hil.plant.stroke_simulator import StrokeSimulatorParams
 from hil.plant.stroke_simulator import volume_cm3 as simulator_volume_cm3
+from hil.plant.table import Rows
 from hil.plant.vehicle import VehicleParams
 from hil.plant.wheel_brakes import WheelBrakeParams
 from hil.units import RPM
@@ -172,7 +173,7 @@ def compiled_derivatives(p: PlantParams) -> Derivatives:
     aero = 0.5 * vp.air_density_kg_m3 * vp.drag_coefficient * vp.frontal_area_m2
     r_min, r_max, k_f, f_lim = cp.ratio_min, cp.ratio_max, cp.thrust_gain_n, cp.thrust_limit_n
     b = cp.b
-    b_x0, b_inv, b_ys, b_last = b.x0, b.inv_dx, b.ys, b.last
+    b_x0, b_inv, b_ys, b_last = b.x0, b.inv_dx, b.ys, b.last  # Table.__call__, inlined below
     kc, ki, kw, k0 = (mp.copper_loss_w_per_nm2, mp.iron_loss_w_per_rad_s, mp.windage_loss_w_per_rad3_s3,
                       mp.inverter_loss_w)
     soc_scale = -1.0 / (3.6e6 * p.battery.capacity_kwh)
@@ -292,19 +293,19 @@ class Plant:
         bp = p.battery
         self._soc_min = bp.soc_min_pct / 100.0
         self._soc_max = bp.soc_max_pct / 100.0
-        self._soc_cells = 2000
-        grid = np.linspace(0.0, 1.0, self._soc_cells + 1)
-        self._soc_grid = tuple(
+        soc_cells = 2000
+        self._soc_rows = Rows(0.0, float(soc_cells), [
             (bp.ocv(x), bp.r_dis(x), bp.r_chg(x), battery.charge_limit_w(bp, min(x, self._soc_max * 0.999999)),
-             battery.discharge_limit_w(bp, max(x, self._soc_min * 1.000001))) for x in (float(g) for g in grid))
+             battery.discharge_limit_w(bp, max(x, self._soc_min * 1.000001)))
+            for x in (float(g) for g in np.linspace(0.0, 1.0, soc_cells + 1))])
         self._integrator = INTEGRATORS[integrator] if isinstance(integrator, str) else integrator
         # shaft-speed tables: full-load curve, motor envelope (Fig. 2), friction; beyond the top: fuel cut
         w_top = max(p.engine.max_speed_rpm, p.motor.max_speed_rpm) * RPM
-        self._w_cells = 2000
-        self._w_cells_per_rad_s = self._w_cells / w_top
-        self._w_grid = tuple(
+        w_cells = 2000
+        # one grid index for the three (grid spacing under 0.5 rad/s: interpolation error < 1e-3 N m)
+        self._shaft_at = Rows(0.0, w_cells / w_top, [
             (p.engine.curve(w), motor.available_torque_nm(p.motor, w), engine.friction_torque_nm(p.engine, w))
-            for w in (float(x) for x in np.linspace(0.0, w_top, self._w_cells + 1)))
+            for w in (float(x) for x in np.linspace(0.0, w_top, w_cells + 1))]).at
         vp = p.vehicle
         self._m_g = vp.mass_kg * vp.gravity_m_s2
         self._crr_mg = self._m_g * vp.rolling_resistance_coefficient
@@ -315,29 +316,8 @@ class Plant:
     def _battery_at(self, soc: float) -> tuple[float, float, float, float, float]:
         """OCV, discharge and charge resistance, charge and discharge limit at an SOC: one grid index for
         all five (the limits are smooth between the SOC cut-offs, which are applied exactly)."""
-        x = soc * self._soc_cells
-        k = int(x) if x > 0.0 else 0
-        if k >= self._soc_cells:
-            k, f = self._soc_cells - 1, 1.0
-        else:
-            f = x - k if x > 0.0 else 0.0
-        ocv, rd, rc, cl, dl = self._soc_grid[k]
-        ocv1, rd1, rc1, cl1, dl1 = self._soc_grid[k + 1]
-        return (ocv + (ocv1 - ocv) * f, rd + (rd1 - rd) * f, rc + (rc1 - rc) * f,
-                0.0 if soc >= self._soc_max else cl + (cl1 - cl) * f,
-                0.0 if soc <= self._soc_min else dl + (dl1 - dl) * f)
-
-    def _shaft_at(self, w: float) -> tuple[float, float, float]:
-        """Engine full-load torque, motor available torque and engine friction at a shaft speed: one
-        grid index for the three (grid spacing under 0.5 rad/s: interpolation error < 1e-3 N m)."""
-        x = w * self._w_cells_per_rad_s
-        k = int(x)
-        if k >= self._w_cells:
-            return self._w_grid[self._w_cells]
-        f = x - k
-        a0, b0, c0 = self._w_grid[k]
-        a1, b1, c1 = self._w_grid[k + 1]
-        return a0 + (a1 - a0) * f, b0 + (b1 - b0) * f, c0 + (c1 - c0) * f
+        ocv, rd, rc, cl, dl = self._soc_rows.at(soc)
+        return ocv, rd, rc, 0.0 if soc >= self._soc_max else cl, 0.0 if soc <= self._soc_min else dl
 
     def initial_state(self, soc_pct: float, speed_mps: float = 0.0, ratio: float | None = None,
                       accumulator_bar: float | None = None) -> PlantState:

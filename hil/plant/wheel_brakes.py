@@ -12,8 +12,8 @@ from hil.plant.table import Table
 class WheelBrakeParams:
     front_cylinder_area_m2: float = param("front wheel cylinder area A (assumption: 55 mm piston)", gt=0)
     rear_cylinder_area_m2: float = param("rear wheel cylinder area (assumption)", gt=0)
-    pad_friction_coefficient: float = param("pad friction mu (assumption, DESIGN.md)", gt=0, lt=1)
-    effective_radius_m: float = param("brake effective radius r (assumption, DESIGN.md)", gt=0)
+    pad_friction_coefficient: float = param("pad friction mu (chosen default, docs/model.md#wheel-brakes)", gt=0, lt=1)
+    effective_radius_m: float = param("brake effective radius r (chosen default, docs/model.md#wheel-brakes)", gt=0)
     pv_pressure_bar: tuple[float, ...] = param("pressure breakpoints of the caliper P-V curves", ge=0)
     pv_front_axle_cm3: tuple[float, ...] = param("fluid taken by both front calipers", ge=0)
     pv_rear_axle_cm3: tuple[float, ...] = param("fluid taken by both rear calipers", ge=0)

@@ -338,7 +338,7 @@ def test_front_pressure_between_zero_and_master_cylinder(name, algorithm, m):
 @settings(max_examples=500)
 @given(cars, measurements)
 def test_algorithm_I_regen_plus_friction_equals_the_demand(name, m):
-    # eq. (5) with T_F the driver's demand: braking is neither lost nor added (DESIGN: safety)
+    # eq. (5) with T_F the driver's demand: braking is neither lost nor added (docs/model.md#braking-is-never-lost)
     p, g = car(name)
     c = command(p, g, m, "I")
     per_bar = axle_nm_per_bar(g.front_cylinder_area_m2, g)

@@ -221,7 +221,7 @@ def test_rear_pressure_cascades_behind_master_cylinder(params):
     assert all(s.rear_bar <= s.master_cylinder_bar for s in states)
     assert (_first_crossing_s(states, "rear_bar", 0.632 * static)
             > _first_crossing_s(states, "master_cylinder_bar", 0.632 * static))
-    # after 0.5 s = 33 tau of the slower lag the residue is ~1e-14: 0.1 % is just the brief's margin
+    # after 0.5 s = 33 tau of the slower lag the residue is ~1e-14: 0.1 % is just the test's margin
     assert states[-1].rear_bar == pytest.approx(static, rel=1e-3)
 
 
