@@ -45,7 +45,7 @@ class _State:
         base.mkdir(parents=True, exist_ok=True)
         out = free_dir(base, _safe(scenario.name))
         node.stash.setdefault(_RECORDS, []).append(out)  # before the run: a half-made record is kept too
-        return run(self.transport, path, scenario, out, self.runs)
+        return run(self.transport, path, scenario, out, self.runs, reference=not changes)
 
 
 _STATE = pytest.StashKey[_State]()

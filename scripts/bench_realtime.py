@@ -11,16 +11,15 @@ import argparse
 import dataclasses
 import gc
 import json
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from hil.io.files.config import load_bench, load_scenario
+from hil.runtime import session
 
-from hil.io.files.config import load_bench, load_scenario  # noqa: E402
-from hil.runtime import session  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
+
 
 
 def rss_mib() -> float:

@@ -16,9 +16,9 @@ import sys
 import tempfile
 from pathlib import Path
 
+from hil.io.record.writer import read_signals
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-from hil.io.record.writer import read_signals  # noqa: E402
 
 OUT = ROOT / "configs" / "scenarios" / "traces" / "paper_30kw_pedals.csv"
 COLUMNS = (("t_s", "time_s"), ("brake_pedal_force_n", "pedal_force_n"), ("accelerator", "accelerator"),

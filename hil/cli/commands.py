@@ -190,6 +190,8 @@ def daemon(args: argparse.Namespace) -> int:
     import dataclasses
     import logging
 
+    from hil.units import fraction_to_pct, mps_to_kmh
+
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     bench, _ = _bench_config(args)
     bench = dataclasses.replace(bench, clock="realtime")  # a daemon serves a live bus
@@ -199,7 +201,7 @@ def daemon(args: argparse.Namespace) -> int:
 
     def status(core) -> None:  # every second: in place on a terminal, a line every 10 s into a log
         s = core.state
-        line = (f"t {core.t:8.1f} s  v {s.speed_mps * 3.6:6.1f} km/h  SOC {s.soc * 100:5.1f} %  "
+        line = (f"t {core.t:8.1f} s  v {mps_to_kmh(s.speed_mps):6.1f} km/h  SOC {fraction_to_pct(s.soc):5.1f} %  "
                 f"P_mc {s.master_cylinder_bar:5.1f} bar  BCU {'ok' if core.bcu_healthy else 'FAIL-SAFE'}")
         if tty:
             print(f"\r{line}  ", end="", file=sys.stderr, flush=True)

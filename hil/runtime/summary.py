@@ -15,6 +15,7 @@ from hil.io.can.port import CanPort
 from hil.plant.plant import PlantState
 from hil.runtime.bench import BenchCore
 from hil.runtime.loop import Timing
+from hil.units import fraction_to_pct
 
 WH = 3600.0  # J per Wh
 
@@ -24,7 +25,7 @@ def energy(s: PlantState) -> dict[str, float]:
     return {"distance_km": s.distance_m / 1e3, "traction_energy_wh": s.traction_j / WH,
             "braking_energy_wh": (s.friction_braking_j + s.powertrain_braking_j) / WH,
             "regen_energy_wh": s.regen_battery_j / WH, "friction_energy_wh": s.friction_braking_j / WH,
-            "fuel_g": s.fuel_g, "soc_end": s.soc * 100.0}
+            "fuel_g": s.fuel_g, "soc_end": fraction_to_pct(s.soc)}
 
 
 def summarize(core: BenchCore, scenario: ScenarioConfig | None, timing: Timing, port: CanPort,

@@ -203,9 +203,10 @@ def free_dir(base: Path, name: str) -> Path:
 
 
 def run(transport: Transport, scenario_file: Path, scenario: ScenarioConfig, out: Path,
-        runs: dict[str, RunData]) -> Record:
+        runs: dict[str, RunData], reference: bool = True) -> Record:
     """One `hil-bench run`; compare criteria are judged against `runs` (this session's earlier runs by
-    scenario name), and this run is added to them."""
+    scenario name), and with `reference` this run is added to them (a run of a changed copy is not: it
+    would stand in for the scenario it was made from)."""
     __tracebackhide__ = True  # for pytest: a BenchError shows its message, not these lines
     cmd = [*transport.prefix(), sys.executable, "-m", "hil.cli", "run", str(scenario_file.resolve()),
            "--config", str(transport.config()), "--out", str(out)]
@@ -220,7 +221,8 @@ def run(transport: Transport, scenario_file: Path, scenario: ScenarioConfig, out
     record = Record(out, summary, read_signal_arrays(out / SIGNALS_CSV), output)
     if any(c.compare is not None for c in scenario.criteria):
         _judge_compares(record, scenario, runs)
-    runs[scenario.name] = RunData(record.signals, record.summary)
+    if reference:
+        runs[scenario.name] = RunData(record.signals, record.summary)
     return record
 
 

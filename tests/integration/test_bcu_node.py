@@ -214,7 +214,7 @@ def test_bcu_subprocess_over_udp_multicast_in_a_namespace(netns, car10):
 def test_bench_side_supervision_falls_back_to_pass_through_when_the_bcu_goes_silent(car10):
     """The same supervision on the bench: BCU frames stop -> the valve driver passes the master
     cylinder through (braking kept, regen dropped), and takes the BCU's commands again when it returns."""
-    from hil.rig.devices import ReducingValveDriver
+    from hil.rig.valve_driver import ReducingValveDriver
 
     channel = f"bcu-silent-{os.getpid()}-{next(_channels)}"
     node = BcuNode(CanPort(open_bus(BusSettings("virtual", channel)), CODEC, INPUTS, "BCU"), car10.regen,

@@ -157,6 +157,25 @@ def test_compare_criteria_run_after_the_run_they_name(pytester: pytest.Pytester)
     assert "vs_nothing" in out and "needs run nosuch" in out  # the warning
 
 
+def test_a_run_of_a_changed_copy_is_no_reference_for_compare_criteria(pytester: pytest.Pytester) -> None:
+    # paper_30kw_II once compared itself with a paper_30kw_I run under algorithm II that a test had made
+    pytester.makefile(".yaml", ref_base=scenario_yaml("base"), ref_variant=scenario_yaml("variant", """\
+        - name: more_regen
+          summary: regen_energy_wh
+          compare: {run: base, relation: gt}
+        """, algorithm="II"))
+    pytester.makepyfile(test_changed="""
+        def test_changed_then_compared(bench):
+            assert bench.run("ref_base.yaml", algorithm="II").passed
+            variant = bench.run("ref_variant.yaml")
+            assert variant.not_evaluated and "needs run base" in variant.not_evaluated[0], variant.failures
+            bench.run("ref_base.yaml")  # the scenario itself is the reference
+            assert not bench.run("ref_variant.yaml").not_evaluated
+        """)
+    result = pytester.runpytest(*PLUGIN)
+    result.assert_outcomes(passed=1)
+
+
 @pytest.mark.parametrize("how", ["-p", "pytest_plugins"])
 def test_loaded_as_entry_point_and_by_name_it_registers_once(pytester: pytest.Pytester, how: str,
                                                              monkeypatch: pytest.MonkeyPatch) -> None:

@@ -7,23 +7,18 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from pathlib import Path
 
 import pytest
 
 from hil.errors import ConfigError
 from hil.io.can.bus import open_bus
-from hil.io.can.codec import Codec
 from hil.io.can.port import CanPort
 from hil.io.can.supervision import Fault
-from hil.io.files.config import load_bench
 from hil.io.record.schema import COLUMNS
 from hil.rig.device import OpenCircuit
 from hil.runtime import links
 from hil.runtime.bench import BenchCore, Pedals
 from hil.units import RPM
-
-ROOT = Path(__file__).resolve().parents[3]
 
 # DBC resolutions (dbc/hil_bench.dbc): a value read off the wire is within one of these of the value sent
 RES_SPEED_KMH = 0.01
@@ -37,16 +32,6 @@ RES_REGEN_NM = 0.05
 RES_FRONT_REQUEST_BAR = 0.1
 
 REGEN_NM, FRONT_BAR = 37.25, 12.3  # what the scripted BCU asks for
-
-
-@pytest.fixture(scope="module")
-def codec():
-    return Codec()
-
-
-@pytest.fixture(scope="module")
-def bench_cfg():
-    return load_bench(ROOT / "configs" / "bench" / "embedded.yaml")
 
 
 @pytest.fixture
