@@ -13,8 +13,10 @@ from hil.plant.plant import PlantParams
 
 @dataclass(frozen=True)
 class BusConfig:
-    interface: str = param("python-can interface (socketcan, virtual, udp_multicast, pcan, ...) or 'auto' "
-                           "for python-can's own config file and environment")
+    interface: str = param(
+        "python-can interface (socketcan, virtual, udp_multicast, pcan, ...) or 'auto' "
+        "for python-can's own config file and environment"
+    )
     channel: str | None = param("interface channel, e.g. vcan0, can0, PCAN_USBBUS1, a multicast group")
     bitrate: int | None = param("bit rate in bit/s (null: the DBC's)", gt=0)
     options: dict[str, Any] = param("interface-specific keyword arguments for python-can")
@@ -26,8 +28,10 @@ CLOCKS = ("realtime", "lockstep")
 
 @dataclass(frozen=True)
 class BcuConfig:
-    mode: str = param("embedded: our BCU in a thread of the bench on an in-process bus; spawn: our BCU as "
-                      "its own process on the bus; external: a BCU already on the bus (e.g. real hardware)")
+    mode: str = param(
+        "embedded: our BCU in a thread of the bench on an in-process bus; spawn: our BCU as "
+        "its own process on the bus; external: a BCU already on the bus (e.g. real hardware)"
+    )
     algorithm: str = param("regen algorithm: I (limits regen to the demand) or II (does not)")
     timeout_cycles: float = param("input timeout in cycle times of each frame", gt=1)
     reply_timeout_s: float = param("lockstep: how long the bench waits for the BCU's reply to a cycle", gt=0)
@@ -40,7 +44,9 @@ class BcuConfig:
 
 @dataclass(frozen=True)
 class RigConfig:
-    sensor_range_max_bar: float = param("master cylinder pressure sensor full scale (docs/model.md#pressure-sensor: 250 bar)", gt=0)
+    sensor_range_max_bar: float = param(
+        "master cylinder pressure sensor full scale (docs/model.md#pressure-sensor: 250 bar)", gt=0
+    )
     sensor_adc_bits: int = param("sensor ADC resolution (12 bit)", ge=1, le=24)
     sensor_lag_s: float = param("sensor lag (2 ms)", ge=0)
     sensor_noise_bar: float = param("sensor noise standard deviation (0.05 bar)", ge=0)
@@ -49,14 +55,14 @@ class RigConfig:
     pump_off_above_bar: float = param("accumulator pump stops above (paper: 120 bar)", gt=0)
 
     def __post_init__(self) -> None:
-        require(self.pump_off_above_bar > self.pump_on_below_bar, "pump_off_above_bar",
-                "must be above pump_on_below_bar")
+        require(
+            self.pump_off_above_bar > self.pump_on_below_bar, "pump_off_above_bar", "must be above pump_on_below_bar"
+        )
 
 
 @dataclass(frozen=True)
 class RealtimeConfig:
-    sched_fifo_priority: int | None = param("SCHED_FIFO priority for the loop (null: normal scheduling)",
-                                            ge=1, le=99)
+    sched_fifo_priority: int | None = param("SCHED_FIFO priority for the loop (null: normal scheduling)", ge=1, le=99)
     cpu: int | None = param("pin the bench (and a spawned BCU) to this CPU (null: no pinning)", ge=0)
     mlockall: bool = param("lock the process's memory (no page faults in the loop)")
     gc_freeze: bool = param("freeze the garbage collector after start-up (removes 5-12 ms pauses)")
@@ -77,11 +83,12 @@ class RecordConfig:
 @dataclass(frozen=True)
 class BenchConfig:
     vehicle: str = param("vehicle parameter set: a name under configs/vehicle/ or a YAML path")
-    clock: str = param("realtime (fixed rate on monotonic deadlines) or lockstep (as fast as possible, "
-                       "waiting for the BCU each CAN cycle)")
+    clock: str = param(
+        "realtime (fixed rate on monotonic deadlines) or lockstep (as fast as possible, "
+        "waiting for the BCU each CAN cycle)"
+    )
     plant_rate_hz: float = param("plant step rate", gt=0, le=10000)
-    bus: BusConfig | None = param("the CAN bus between bench and BCU (null: an in-process virtual bus, "
-                                  "BCU embedded)")
+    bus: BusConfig | None = param("the CAN bus between bench and BCU (null: an in-process virtual bus, BCU embedded)")
     bcu: BcuConfig = param("the brake control unit")
     rig: RigConfig = param("the emulated rig hardware")
     realtime: RealtimeConfig = param("realtime clock options (warned about and skipped where not permitted)")
@@ -90,15 +97,24 @@ class BenchConfig:
     def __post_init__(self) -> None:
         require(self.clock in CLOCKS, "clock", f"must be realtime or lockstep, got {self.clock!r}")
         if self.bcu.mode == "embedded":
-            require(self.bus is None, "bcu.mode",
-                    "embedded runs the BCU on the bench's own in-process bus: it needs bus: null")
+            require(
+                self.bus is None,
+                "bcu.mode",
+                "embedded runs the BCU on the bench's own in-process bus: it needs bus: null",
+            )
         else:
-            require(self.bus is not None, "bcu.mode",
-                    f"{self.bcu.mode} needs a bus both processes reach (a bus: section, or --interface and "
-                    "--channel; e.g. configs/bench/udp_multicast.yaml or vcan0.yaml)")
-            require(self.bus is None or self.bus.interface != "virtual", "bus.interface",
-                    f"python-can's virtual bus does not leave its process: a {self.bcu.mode} BCU cannot reach it "
-                    "(use bcu: embedded with bus: null, or udp_multicast or socketcan)")
+            require(
+                self.bus is not None,
+                "bcu.mode",
+                f"{self.bcu.mode} needs a bus both processes reach (a bus: section, or --interface and "
+                "--channel; e.g. configs/bench/udp_multicast.yaml or vcan0.yaml)",
+            )
+            require(
+                self.bus is None or self.bus.interface != "virtual",
+                "bus.interface",
+                f"python-can's virtual bus does not leave its process: a {self.bcu.mode} BCU cannot reach it "
+                "(use bcu: embedded with bus: null, or udp_multicast or socketcan)",
+            )
 
 
 TRACE_FORMATS = ("csv", "candump", "asc", "blf", "mf4")
@@ -106,56 +122,77 @@ TRACE_FORMATS = ("csv", "candump", "asc", "blf", "mf4")
 
 @dataclass(frozen=True)
 class ReplayConfig:
-    replay: str = param("pedal trace that replaces the driver's brake (and accelerator, when it has one): "
-                        "CSV, candump .log, Vector .asc/.blf or .mf4; relative to the scenario file")
-    format: str | None = param(f"one of {', '.join(TRACE_FORMATS)} (null: from the file)", default=None,
-                               optional=True)
-    dbc: str | None = param("DBC that decodes a CAN log's pressure (null: the project's)", default=None,
-                            optional=True)
-    signal: str | None = param("the pressure signal in a CAN log, SIGNAL or MESSAGE.SIGNAL (null: "
-                               "BENCH_Sensor.MasterCylPressure)", default=None, optional=True)
-    start_s: float | None = param("replay from this trace time (null: the first sample)", ge=0, default=None,
-                                  optional=True)
-    end_s: float | None = param("replay up to this trace time (null: the last sample)", gt=0, default=None,
-                                optional=True)
+    replay: str = param(
+        "pedal trace that replaces the driver's brake (and accelerator, when it has one): "
+        "CSV, candump .log, Vector .asc/.blf or .mf4; relative to the scenario file"
+    )
+    format: str | None = param(f"one of {', '.join(TRACE_FORMATS)} (null: from the file)", default=None, optional=True)
+    dbc: str | None = param("DBC that decodes a CAN log's pressure (null: the project's)", default=None, optional=True)
+    signal: str | None = param(
+        "the pressure signal in a CAN log, SIGNAL or MESSAGE.SIGNAL (null: BENCH_Sensor.MasterCylPressure)",
+        default=None,
+        optional=True,
+    )
+    start_s: float | None = param(
+        "replay from this trace time (null: the first sample)", ge=0, default=None, optional=True
+    )
+    end_s: float | None = param(
+        "replay up to this trace time (null: the last sample)", gt=0, default=None, optional=True
+    )
     resample: str = param("onto the plant rate: zoh (zero-order hold) or linear", default="zoh", optional=True)
     max_gap_s: float = param("a longer gap between two samples is an error", gt=0, default=0.5, optional=True)
 
     def __post_init__(self) -> None:
-        require(self.format in (None, *TRACE_FORMATS), "format",
-                f"must be one of {', '.join(TRACE_FORMATS)} or null, got {self.format!r}")
+        require(
+            self.format in (None, *TRACE_FORMATS),
+            "format",
+            f"must be one of {', '.join(TRACE_FORMATS)} or null, got {self.format!r}",
+        )
         require(self.resample in ("zoh", "linear"), "resample", f"must be zoh or linear, got {self.resample!r}")
-        require(self.start_s is None or self.end_s is None or self.start_s < self.end_s, "end_s",
-                "must be after start_s")
+        require(
+            self.start_s is None or self.end_s is None or self.start_s < self.end_s, "end_s", "must be after start_s"
+        )
 
 
 @dataclass(frozen=True)
 class ScenarioConfig:
     name: str = param("scenario name, used in the record")
     description: str = param("what the scenario shows", default="", optional=True)
-    schedule: str | None = param("builtin schedule (udds, hwfet, us06, wltc3b, nedc, paper) or a CSV path "
-                                 "relative to the scenario file (null: a replayed trace's target speed, if any)",
-                                 default=None, optional=True)
+    schedule: str | None = param(
+        "builtin schedule (udds, hwfet, us06, wltc3b, nedc, paper) or a CSV path "
+        "relative to the scenario file (null: a replayed trace's target speed, if any)",
+        default=None,
+        optional=True,
+    )
     vehicle: str | None = param("vehicle parameter set (null: the bench config's)", default=None, optional=True)
-    algorithm: str | None = param("BCU algorithm for this scenario (null: the bench config's)", default=None,
-                                  optional=True)
-    soc_initial_pct: float | None = param("battery SOC at the start (null: the vehicle's)", ge=0, le=100,
-                                          default=None, optional=True)
-    duration_s: float | None = param("how long to run (null: the whole schedule)", gt=0, default=None,
-                                     optional=True)
+    algorithm: str | None = param(
+        "BCU algorithm for this scenario (null: the bench config's)", default=None, optional=True
+    )
+    soc_initial_pct: float | None = param(
+        "battery SOC at the start (null: the vehicle's)", ge=0, le=100, default=None, optional=True
+    )
+    duration_s: float | None = param("how long to run (null: the whole schedule)", gt=0, default=None, optional=True)
     grade_pct: float = param("road grade", ge=-30, le=30, default=0.0, optional=True)
-    max_speed_error_kmh: float = param("the run fails when the speed error exceeds this", gt=0, default=3.0,
-                                       optional=True)
-    driver: ReplayConfig | None = param("replay a logged pedal trace instead of the driver model's pedals "
-                                        "(null: the driver model)", default=None, optional=True)
+    max_speed_error_kmh: float = param(
+        "the run fails when the speed error exceeds this", gt=0, default=3.0, optional=True
+    )
+    driver: ReplayConfig | None = param(
+        "replay a logged pedal trace instead of the driver model's pedals (null: the driver model)",
+        default=None,
+        optional=True,
+    )
     # parsed by hil.criteria against the recorded signals and summary keys (config_files.load_scenario)
-    criteria: tuple[Any, ...] = param("named checks evaluated after the run (see hil/criteria.py)", default=(),
-                                      optional=True)
+    criteria: tuple[Any, ...] = param(
+        "named checks evaluated after the run (see hil/criteria.py)", default=(), optional=True
+    )
 
     def __post_init__(self) -> None:
         require(self.algorithm in (None, "I", "II"), "algorithm", f"must be I, II or null, got {self.algorithm!r}")
-        require(self.schedule is not None or self.driver is not None, "schedule",
-                "null needs a driver.replay trace (there is nothing else to drive the car)")
+        require(
+            self.schedule is not None or self.driver is not None,
+            "schedule",
+            "null needs a driver.replay trace (there is nothing else to drive the car)",
+        )
 
 
 def scenario_from_mapping(data: object, where: str) -> ScenarioConfig:
@@ -177,8 +214,11 @@ class VehicleConfig:
 
     def __post_init__(self) -> None:
         b = self.plant.battery
-        require(b.soc_min_pct <= self.soc_initial_pct <= b.soc_max_pct, "soc_initial_pct",
-                f"must lie within the battery's usable range {b.soc_min_pct:g}-{b.soc_max_pct:g} %")
+        require(
+            b.soc_min_pct <= self.soc_initial_pct <= b.soc_max_pct,
+            "soc_initial_pct",
+            f"must lie within the battery's usable range {b.soc_min_pct:g}-{b.soc_max_pct:g} %",
+        )
 
 
 def vehicle_from_mapping(data: object, where: str) -> VehicleConfig:

@@ -14,20 +14,43 @@ import numpy as np
 from hil.params import ConfigError
 
 STATS: dict[str, Callable[[np.ndarray], float]] = {
-    "max": lambda x: float(np.max(x)), "min": lambda x: float(np.min(x)),
-    "mean": lambda x: float(np.mean(x)), "rms": lambda x: float(np.sqrt(np.mean(x ** 2))),
-    "absmax": lambda x: float(np.max(np.abs(x))), "first": lambda x: float(x[0]),
-    "last": lambda x: float(x[-1]), "change": lambda x: float(x[-1] - x[0]),
+    "max": lambda x: float(np.max(x)),
+    "min": lambda x: float(np.min(x)),
+    "mean": lambda x: float(np.mean(x)),
+    "rms": lambda x: float(np.sqrt(np.mean(x**2))),
+    "absmax": lambda x: float(np.max(np.abs(x))),
+    "first": lambda x: float(x[0]),
+    "last": lambda x: float(x[-1]),
+    "change": lambda x: float(x[-1] - x[0]),
 }
 _CONDITION_STATS = ("duration_s", "fraction")  # these count where `when` holds, not a signal's values
 STAT_NAMES = (*STATS, *_CONDITION_STATS)
 RELATIONS: dict[str, tuple[Callable[[Any, Any], Any], str]] = {
-    "gt": (operator.gt, ">"), "ge": (operator.ge, ">="), "lt": (operator.lt, "<"), "le": (operator.le, "<=")}
+    "gt": (operator.gt, ">"),
+    "ge": (operator.ge, ">="),
+    "lt": (operator.lt, "<"),
+    "le": (operator.le, "<="),
+}
 _KEYS = ("name", "description", "summary", "signal", "minus", "stat", "window_s", "when", "min", "max", "compare")
 _SIGNAL_ONLY = ("minus", "stat", "window_s", "when")
 # the unit is the last part of a recorded name (speed_kmh, regen_torque_nm); unknown suffixes have none
-UNITS = {"kmh": "km/h", "mps": "m/s", "nm": "N m", "n": "N", "bar": "bar", "s": "s", "m": "m", "km": "km",
-         "rpm": "rpm", "pct": "%", "w": "W", "wh": "Wh", "j": "J", "g": "g", "us": "us"}
+UNITS = {
+    "kmh": "km/h",
+    "mps": "m/s",
+    "nm": "N m",
+    "n": "N",
+    "bar": "bar",
+    "s": "s",
+    "m": "m",
+    "km": "km",
+    "rpm": "rpm",
+    "pct": "%",
+    "w": "W",
+    "wh": "Wh",
+    "j": "J",
+    "g": "g",
+    "us": "us",
+}
 TIME = "t_s"
 
 
@@ -113,12 +136,18 @@ class Result:
 
 
 def _kind(value: object) -> str:
-    return "a list" if isinstance(value, list) else "a mapping" if isinstance(value, dict) else \
-        f"{type(value).__name__} {value!r}"
+    return (
+        "a list"
+        if isinstance(value, list)
+        else "a mapping"
+        if isinstance(value, dict)
+        else f"{type(value).__name__} {value!r}"
+    )
 
 
-def parse_criteria(data: object, where: str, signals: Collection[str],
-                   summary_keys: Collection[str]) -> tuple[Criterion, ...]:
+def parse_criteria(
+    data: object, where: str, signals: Collection[str], summary_keys: Collection[str]
+) -> tuple[Criterion, ...]:
     """Validate the `criteria:` list of a scenario; raises CriteriaError naming `where`, the index and name."""
     if data is None:
         return ()
@@ -221,8 +250,9 @@ def _parse_one(raw: object, at: str, signals: set[str], summary_keys: set[str]) 
                 if len(found) != 1:
                     fail(f"{key}: needs exactly one of {', '.join(RELATIONS)}, got {', '.join(found) or 'none'}")
                 rel = found[0]
-                parsed.append(Condition(known_signal(f"{key}.signal", cond["signal"]), rel,
-                                        number(f"{key}.{rel}", cond[rel])))
+                parsed.append(
+                    Condition(known_signal(f"{key}.signal", cond["signal"]), rel, number(f"{key}.{rel}", cond[rel]))
+                )
             when = tuple(parsed)
         elif stat in _CONDITION_STATS:
             fail(f"stat {stat} needs a `when` condition to count")
@@ -232,8 +262,13 @@ def _parse_one(raw: object, at: str, signals: set[str], summary_keys: set[str]) 
     if "compare" in item:
         if lo is not None or hi is not None:
             fail("compare and min/max are mutually exclusive")
-        cmp = keys("compare: ", item["compare"], ("run", "relation", "margin"), ("run", "relation"),
-                   "{run: NAME, relation: gt|ge|lt|le, margin: number}")
+        cmp = keys(
+            "compare: ",
+            item["compare"],
+            ("run", "relation", "margin"),
+            ("run", "relation"),
+            "{run: NAME, relation: gt|ge|lt|le, margin: number}",
+        )
         if not isinstance(cmp["run"], str) or not cmp["run"]:
             fail(f"compare.run: expected a run name, got {_kind(cmp['run'])}")
         if not isinstance(cmp["relation"], str) or cmp["relation"] not in RELATIONS:
@@ -293,8 +328,12 @@ def _fmt(x: float) -> str:
     return f"{x:.0f}" if abs(x) >= 1e4 else f"{x:.4g}"
 
 
-def evaluate(criteria: Collection[Criterion], signals: Mapping[str, Any], summary: Mapping[str, Any],
-             others: Mapping[str, RunData] | None = None) -> tuple[Result, ...]:
+def evaluate(
+    criteria: Collection[Criterion],
+    signals: Mapping[str, Any],
+    summary: Mapping[str, Any],
+    others: Mapping[str, RunData] | None = None,
+) -> tuple[Result, ...]:
     """Each criterion's value and verdict on this run; compares read the other runs in `others`."""
     results = []
     for c in criteria:
@@ -302,16 +341,24 @@ def evaluate(criteria: Collection[Criterion], signals: Mapping[str, Any], summar
         value, why = _measure(c, signals, summary)
         passed: bool | None
         if c.compare is None:
-            bound = (f"in [{c.min:g}, {c.max:g}]" if c.min is not None and c.max is not None
-                     else f">= {c.min:g}" if c.min is not None else f"<= {c.max:g}")
+            bound = (
+                f"in [{c.min:g}, {c.max:g}]"
+                if c.min is not None and c.max is not None
+                else f">= {c.min:g}"
+                if c.min is not None
+                else f"<= {c.max:g}"
+            )
             passed = value is not None and (c.min is None or value >= c.min) and (c.max is None or value <= c.max)
         else:
             op, sym = RELATIONS[c.compare.relation]
             run, m = c.compare.run, c.compare.margin
             margin = f" + {m:g}" if m > 0 else f" - {-m:g}" if m < 0 else ""
             other = (others or {}).get(run)
-            other_value, other_why = (_measure(c, other.signals, other.summary) if other is not None
-                                      else (None, f"not evaluated, needs run {run}"))
+            other_value, other_why = (
+                _measure(c, other.signals, other.summary)
+                if other is not None
+                else (None, f"not evaluated, needs run {run}")
+            )
             bound = f"{sym} {run}'s {'value' if other_value is None else _fmt(other_value)}{margin}"
             if other is None and value is not None:  # a measurement that failed here fails, other run or not
                 passed, why = None, other_why
@@ -336,5 +383,8 @@ def verdict(results: Collection[Result]) -> str:
 
 def report(results: Collection[Result]) -> dict[str, Any]:
     """The summary.json part: the verdict, every result, and the names that were not evaluated."""
-    return {"criteria_verdict": verdict(results), "criteria": [r.as_dict() for r in results],
-            "criteria_not_evaluated": [r.name for r in results if r.passed is None]}
+    return {
+        "criteria_verdict": verdict(results),
+        "criteria": [r.as_dict() for r in results],
+        "criteria_not_evaluated": [r.name for r in results if r.passed is None],
+    }

@@ -26,17 +26,25 @@ class ParamError(ValueError):
 _NO_DEFAULT: Any = dataclasses.MISSING
 
 
-def param(doc: str, *, gt: float | None = None, ge: float | None = None,
-          lt: float | None = None, le: float | None = None, default: Any = _NO_DEFAULT,
-          optional: bool = False) -> Any:
+def param(
+    doc: str,
+    *,
+    gt: float | None = None,
+    ge: float | None = None,
+    lt: float | None = None,
+    le: float | None = None,
+    default: Any = _NO_DEFAULT,
+    optional: bool = False,
+) -> Any:
     """A dataclass field with its meaning and physical bounds (applied element-wise to tables).
     Records loaded from files have no defaults (every value is in the file); a default is for records
     built in code, which check_fields() then holds to the same bounds. optional=True: a file may leave
     the key out and get the default (for features a file opts into, like a scenario's pedal trace)."""
     if optional and default is _NO_DEFAULT:
         raise TypeError("an optional parameter needs a default")
-    return dataclasses.field(default=default, metadata={"doc": doc, "gt": gt, "ge": ge, "lt": lt, "le": le,
-                                                        "optional": optional})
+    return dataclasses.field(
+        default=default, metadata={"doc": doc, "gt": gt, "ge": ge, "lt": lt, "le": le, "optional": optional}
+    )
 
 
 def check_fields(record: object) -> None:
@@ -64,8 +72,12 @@ def _number(value: object, key: str, meta: typing.Mapping[str, Any]) -> float:
         raise ParamError(key, f"is too large to be a physical value: {value!r}") from None
     if not math.isfinite(x):
         raise ParamError(key, f"must be finite, got {value!r}")
-    for bound, fails, word in (("gt", lambda b: x <= b, ">"), ("ge", lambda b: x < b, ">="),
-                               ("lt", lambda b: x >= b, "<"), ("le", lambda b: x > b, "<=")):
+    for bound, fails, word in (
+        ("gt", lambda b: x <= b, ">"),
+        ("ge", lambda b: x < b, ">="),
+        ("lt", lambda b: x >= b, "<"),
+        ("le", lambda b: x > b, "<="),
+    ):
         b = meta.get(bound)
         if b is not None and fails(b):
             raise ParamError(key, f"must be {word} {b:g} ({meta.get('doc', '')}), got {x:g}")
@@ -114,6 +126,7 @@ def from_mapping(cls: type[T], data: object, where: str, prefix: str = "") -> T:
 
     Raises ConfigError("<where>: <dotted.key>: <what is wrong>") on the first problem found.
     """
+
     def fail(key: str, message: str) -> typing.NoReturn:
         raise ConfigError(f"{where}: {key or '(top level)'}: {message}")
 

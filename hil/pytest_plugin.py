@@ -29,14 +29,14 @@ class _State:
 
     def __init__(self, config: pytest.Config, opts: Options) -> None:
         self.opts = opts
-        worker = (os.environ.get("PYTEST_XDIST_WORKER")
-                  or getattr(config, "workerinput", {}).get("workerid") or "main")
+        worker = os.environ.get("PYTEST_XDIST_WORKER") or getattr(config, "workerinput", {}).get("workerid") or "main"
         self.transport = Transport(opts, worker, lambda: _tmp_factory(config).mktemp("hil-bench"))
         self.runs: dict[str, RunData] = {}
         self.worker_fallbacks: set[str] = set()  # reported by xdist workers, on the controller
 
-    def run(self, node: pytest.Item, src: Path, scenario: ScenarioConfig | None, tmp: Path,
-            changes: dict[str, Any]) -> Record:
+    def run(
+        self, node: pytest.Item, src: Path, scenario: ScenarioConfig | None, tmp: Path, changes: dict[str, Any]
+    ) -> Record:
         __tracebackhide__ = True  # a failed run shows the test's line and the message, not plugin frames
         path = scenario_copy(src, tmp, changes) if changes else src
         if scenario is None or changes:
@@ -76,30 +76,51 @@ def pytest_addhooks(pluginmanager: pytest.PytestPluginManager) -> None:
 
 def pytest_addoption(parser: pytest.Parser) -> None:
     g = parser.getgroup("hil-bench", "hil-bench scenario runs")
-    g.addoption("--hil-interface", metavar="I", help="python-can interface of the bus to run on, e.g. socketcan "
-                "(default: udp_multicast in a private network namespace per worker; virtual: the embedded bench)")
+    g.addoption(
+        "--hil-interface",
+        metavar="I",
+        help="python-can interface of the bus to run on, e.g. socketcan "
+        "(default: udp_multicast in a private network namespace per worker; virtual: the embedded bench)",
+    )
     g.addoption("--hil-channel", metavar="C", help="channel of that bus, e.g. can0 (interface default: socketcan)")
-    g.addoption("--hil-bcu", choices=("spawn", "external"), default="spawn",
-                help="spawn: our SIL BCU `hil-bench bcu` as its own process; external: a real BCU already "
-                     "on the bus (default: %(default)s)")
-    g.addoption("--hil-clock", choices=("lockstep", "realtime"),
-                help="bench clock (default: lockstep; realtime with --hil-bcu external, whose BCU runs on "
-                     "its own 10 ms timer)")
-    g.addoption("--hil-keep", choices=("failed", "all", "none"), default="failed",
-                help="run records kept after each test (default: %(default)s)")
-    g.addoption("--hil-records", metavar="DIR", help="where records go, DIR/<test>/<scenario> (default: the "
-                                                      "test's tmp_path)")
-    parser.addini("hil_scenarios", type="linelist", default=[],
-                  help="globs of scenario YAML files collected as tests, e.g. scenarios/*.yaml "
-                       "(scenario_*.yaml files are always collected)")
+    g.addoption(
+        "--hil-bcu",
+        choices=("spawn", "external"),
+        default="spawn",
+        help="spawn: our SIL BCU `hil-bench bcu` as its own process; external: a real BCU already "
+        "on the bus (default: %(default)s)",
+    )
+    g.addoption(
+        "--hil-clock",
+        choices=("lockstep", "realtime"),
+        help="bench clock (default: lockstep; realtime with --hil-bcu external, whose BCU runs on its own 10 ms timer)",
+    )
+    g.addoption(
+        "--hil-keep",
+        choices=("failed", "all", "none"),
+        default="failed",
+        help="run records kept after each test (default: %(default)s)",
+    )
+    g.addoption(
+        "--hil-records", metavar="DIR", help="where records go, DIR/<test>/<scenario> (default: the test's tmp_path)"
+    )
+    parser.addini(
+        "hil_scenarios",
+        type="linelist",
+        default=[],
+        help="globs of scenario YAML files collected as tests, e.g. scenarios/*.yaml "
+        "(scenario_*.yaml files are always collected)",
+    )
 
 
 def pytest_configure(config: pytest.Config) -> None:
     o = config.option
     interface = o.hil_interface or ("socketcan" if o.hil_channel else None)
     if o.hil_bcu == "external" and interface in (None, "udp_multicast", "virtual"):
-        raise pytest.UsageError("--hil-bcu external needs --hil-interface and --hil-channel naming the bus "
-                                "the real BCU is on (e.g. --hil-interface socketcan --hil-channel can0)")
+        raise pytest.UsageError(
+            "--hil-bcu external needs --hil-interface and --hil-channel naming the bus "
+            "the real BCU is on (e.g. --hil-interface socketcan --hil-channel can0)"
+        )
     records = Path(o.hil_records).resolve() if o.hil_records else None
     opts = Options(interface, o.hil_channel, o.hil_bcu, o.hil_clock, o.hil_keep, records)
     config.stash[_STATE] = _State(config, opts)
@@ -115,8 +136,9 @@ def pytest_report_header(config: pytest.Config) -> str:
     state = config.stash[_STATE]
     o = state.opts
     clock = o.clock or ("realtime" if o.bcu == "external" else "lockstep")
-    return (f"hil-bench: {state.transport.describe()}, clock {clock}, records kept: {o.keep}"
-            + (f" in {o.records}" if o.records else ""))
+    return f"hil-bench: {state.transport.describe()}, clock {clock}, records kept: {o.keep}" + (
+        f" in {o.records}" if o.records else ""
+    )
 
 
 # ------------------------------------------------------------------------------------- the fixture
@@ -133,8 +155,14 @@ class Bench:
         """This session's runs by scenario name (what compare criteria read)."""
         return self._state.runs
 
-    def run(self, scenario: str | os.PathLike[str], *, vehicle: str | None = None, algorithm: str | None = None,
-            **scenario_changes: Any) -> Record:
+    def run(
+        self,
+        scenario: str | os.PathLike[str],
+        *,
+        vehicle: str | None = None,
+        algorithm: str | None = None,
+        **scenario_changes: Any,
+    ) -> Record:
         """Run a scenario (a YAML path, or a name under configs/scenarios/) with the given keys changed
         (duration_s=20, soc_initial_pct=80, ...) through `hil-bench run`; raises BenchError when no
         record could be made."""
@@ -168,8 +196,11 @@ class ScenarioFailed(Exception):
 def pytest_collect_file(file_path: Path, parent: pytest.Collector) -> pytest.Collector | None:
     if file_path.suffix not in (".yaml", ".yml"):
         return None
-    rel = file_path.relative_to(parent.config.rootpath).as_posix() if file_path.is_relative_to(
-        parent.config.rootpath) else file_path.as_posix()
+    rel = (
+        file_path.relative_to(parent.config.rootpath).as_posix()
+        if file_path.is_relative_to(parent.config.rootpath)
+        else file_path.as_posix()
+    )
     globs = parent.config.getini("hil_scenarios")
     if file_path.name.startswith("scenario_") or any(fnmatch.fnmatch(rel, g) or file_path.match(g) for g in globs):
         return ScenarioFile.from_parent(parent, path=file_path)
@@ -201,8 +232,10 @@ class ScenarioItem(pytest.Item):
             self.warn(pytest.PytestWarning(f"scenario {self.scenario.name}: {message}"))
         if not record.passed:
             kept = "removed: --hil-keep none" if state.opts.keep == "none" else "kept"
-            lines = [f"scenario {self.scenario.name} failed (record {kept}: {record.path}):",
-                     *(f"  {m}" for m in record.failures or ["verdict: " + str(record.summary.get("verdict"))])]
+            lines = [
+                f"scenario {self.scenario.name} failed (record {kept}: {record.path}):",
+                *(f"  {m}" for m in record.failures or ["verdict: " + str(record.summary.get("verdict"))]),
+            ]
             raise ScenarioFailed("\n".join(lines))
 
     def repr_failure(self, excinfo: pytest.ExceptionInfo[BaseException], style: Any = None) -> Any:
@@ -257,8 +290,9 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 
 
 @pytest.hookimpl(wrapper=True)
-def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) -> Generator[None, pytest.TestReport,
-                                                                                          pytest.TestReport]:
+def pytest_runtest_makereport(
+    item: pytest.Item, call: pytest.CallInfo[None]
+) -> Generator[None, pytest.TestReport, pytest.TestReport]:
     rep = yield
     records = [p for p in item.stash.get(_RECORDS, []) if p.exists() or p.with_name(p.name + ".partial").exists()]
     keep = item.config.stash[_STATE].opts.keep

@@ -23,8 +23,14 @@ class Trace:
         return self.signals[name]
 
 
-def drive(cfg: VehicleConfig, schedule: Schedule, dt_s: float = 1e-3, record_every: int = 10,
-          duration_s: float | None = None, regen_while_braking_nm: float = 0.0) -> Trace:
+def drive(
+    cfg: VehicleConfig,
+    schedule: Schedule,
+    dt_s: float = 1e-3,
+    record_every: int = 10,
+    duration_s: float | None = None,
+    regen_while_braking_nm: float = 0.0,
+) -> Trace:
     """Follow `schedule` with the driver model and conventional brakes, no BCU in the loop.
 
     regen_while_braking_nm asks the motor for a fixed braking torque whenever the driver brakes: a
@@ -41,8 +47,9 @@ def drive(cfg: VehicleConfig, schedule: Schedule, dt_s: float = 1e-3, record_eve
     step = plant.step
     for k in range(steps):
         t = k * dt_s
-        ds, pedals = driver.step(dp, ds, schedule.preview(t, dp.preview_s), schedule.accel_at(t + dp.preview_s),
-                                 state.speed_mps, dt_s)
+        ds, pedals = driver.step(
+            dp, ds, schedule.preview(t, dp.preview_s), schedule.accel_at(t + dp.preview_s), state.speed_mps, dt_s
+        )
         regen = regen_while_braking_nm if pedals.brake_force_n > 0.0 else 0.0
         state = step(state, PlantInputs(pedals.accelerator, pedals.brake_force_n, None, regen))
         if (k + 1) % record_every == 0:

@@ -52,9 +52,11 @@ def main() -> None:
     bench = CanPort(open_bus(BusSettings("virtual", "bench-codec")), codec, (), "BENCH")
     node = links.bcu_node(BusSettings("virtual", "bench-codec"), codec, cfg, "I", 5.0)
     port = node.port
-    frames = {"BENCH_Sensor": {"master_cylinder_bar": 8.0},
-              "BENCH_Vehicle": {"clutch_locked": True, "speed_kmh": 50.0, "motor_speed_rad_s": 300.0, "ratio": 1.0},
-              "BENCH_Battery": {"soc_pct": 60.0, "charge_limit_w": 30e3}}
+    frames = {
+        "BENCH_Sensor": {"master_cylinder_bar": 8.0},
+        "BENCH_Vehicle": {"clutch_locked": True, "speed_kmh": 50.0, "motor_speed_rad_s": 300.0, "ratio": 1.0},
+        "BENCH_Battery": {"soc_pct": 60.0, "charge_limit_w": 30e3},
+    }
     cycles = []
     for k in range(args.n // 10):
         for name, values in frames.items():
@@ -62,14 +64,19 @@ def main() -> None:
         t0 = time.perf_counter_ns()
         port.receive(k * 0.01)
         values = port.signals["BCU_BrakeCmd"].to_wire(node.command_fields(node.decide(k * 0.01)))
-        msg = can.Message(arbitration_id=0xA0, is_extended_id=False,
-                          data=codec.encode("BCU_BrakeCmd", values, port.next_counter("BCU_BrakeCmd")))
+        msg = can.Message(
+            arbitration_id=0xA0,
+            is_extended_id=False,
+            data=codec.encode("BCU_BrakeCmd", values, port.next_counter("BCU_BrakeCmd")),
+        )
         cycles.append((time.perf_counter_ns() - t0) / 1e3)
         assert msg.dlc == 6
     assert node.mode == 1
     cycles.sort()
-    print(f"BCU cycle (receive + supervise 3 frames, Fig. 4, encode the command): median "
-          f"{statistics.median(cycles):.1f} us, p99 {cycles[int(0.99 * (len(cycles) - 1))]:.1f} us")
+    print(
+        f"BCU cycle (receive + supervise 3 frames, Fig. 4, encode the command): median "
+        f"{statistics.median(cycles):.1f} us, p99 {cycles[int(0.99 * (len(cycles) - 1))]:.1f} us"
+    )
     bench.close()
     port.close()
 

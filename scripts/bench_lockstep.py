@@ -23,8 +23,12 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def run(config: Path, out: Path, scenario: str, prefix: list[str]) -> dict:
-    r = subprocess.run([*prefix, sys.executable, "-m", "hil.cli", "run", scenario, "--config", str(config),
-                        "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
+    r = subprocess.run(
+        [*prefix, sys.executable, "-m", "hil.cli", "run", scenario, "--config", str(config), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     if r.returncode != 0:
         raise SystemExit(f"run failed ({r.returncode}):\n{r.stdout}\n{r.stderr}")
     return json.loads((out / "timing.json").read_text())
@@ -55,8 +59,12 @@ def budget(cycles: int = 3000) -> None:
     core = BenchCore(vehicle, bench, port, load_schedule("udds"), 60.0)
     handshake(core, 5.0, peer=peer)
     clock = time.perf_counter
-    parts = {"plant, driver and sensor (10 steps)": 0.0, "bench frames out (encode, virtual bus)": 0.0,
-             "BCU cycle (decode, supervise, Fig. 4, encode)": 0.0, "bench reply in (decode, supervise)": 0.0}
+    parts = {
+        "plant, driver and sensor (10 steps)": 0.0,
+        "bench frames out (encode, virtual bus)": 0.0,
+        "BCU cycle (decode, supervise, Fig. 4, encode)": 0.0,
+        "bench reply in (decode, supervise)": 0.0,
+    }
     names = list(parts)
     for _ in range(cycles):
         t0 = clock()
@@ -80,16 +88,21 @@ def budget(cycles: int = 3000) -> None:
         total += us
         print(f"  {name:48s} {us:7.1f} us per 10 ms cycle")
     can_us = total - parts[names[0]] / cycles * 1e6
-    print(f"  {'all':48s} {total:7.1f} us: at most {period_us / total:.0f}x real time in-process; "
-          f"the CAN part alone caps it at {period_us / can_us:.0f}x")
+    print(
+        f"  {'all':48s} {total:7.1f} us: at most {period_us / total:.0f}x real time in-process; "
+        f"the CAN part alone caps it at {period_us / can_us:.0f}x"
+    )
     port.close()
     link.stop()
 
 
 # the frames of ten lockstep cycles: bench 10 ms ones every cycle, 20 ms ones every other, the BCU's
 # command every cycle and its status every fifth (the DBC's cycle times)
-FRAME_MIX = (["BENCH_Vehicle", "BENCH_Sensor", "BCU_BrakeCmd"] * 10 + ["BENCH_Battery", "BENCH_Hydraulics"] * 5
-             + ["BCU_Status"] * 2)
+FRAME_MIX = (
+    ["BENCH_Vehicle", "BENCH_Sensor", "BCU_BrakeCmd"] * 10
+    + ["BENCH_Battery", "BENCH_Hydraulics"] * 5
+    + ["BCU_Status"] * 2
+)
 
 
 def floor(interface: str, channel: str, cycles: int = 2000) -> float:
@@ -128,8 +141,10 @@ def floor(interface: str, channel: str, cycles: int = 2000) -> float:
 
 
 def print_floor(interface: str, us: float) -> None:
-    print(f"  library floor on {interface} ({len(FRAME_MIX) / 10:.1f} frames a cycle through cantools, CRC and "
-          f"python-can, sent and received in turn): {us:6.1f} us per 10 ms cycle = {1e4 / us:.0f}x real time")
+    print(
+        f"  library floor on {interface} ({len(FRAME_MIX) / 10:.1f} frames a cycle through cantools, CRC and "
+        f"python-can, sent and received in turn): {us:6.1f} us per 10 ms cycle = {1e4 / us:.0f}x real time"
+    )
 
 
 def main() -> None:
@@ -148,8 +163,10 @@ def main() -> None:
         return
     with tempfile.TemporaryDirectory() as tmp:
         t = run(ROOT / "configs/bench/embedded.yaml", Path(tmp) / "embedded", args.scenario, [])
-        print(f"lockstep {args.scenario}, in-process (virtual, embedded BCU): {t['wall_s']:.1f} s wall, "
-              f"{t['real_time_factor']:.1f}x real time")
+        print(
+            f"lockstep {args.scenario}, in-process (virtual, embedded BCU): {t['wall_s']:.1f} s wall, "
+            f"{t['real_time_factor']:.1f}x real time"
+        )
         reason = netns.unavailable_reason()
         if reason:
             print(f"cross-process: skipped ({reason})")
@@ -157,14 +174,17 @@ def main() -> None:
         name = f"hilbench{os.getpid()}"
         netns.create(name)
         try:
-            subprocess.run([*netns.exec_prefix(name), sys.executable, __file__, "--floor", "udp_multicast"],
-                           check=True, cwd=ROOT)
+            subprocess.run(
+                [*netns.exec_prefix(name), sys.executable, __file__, "--floor", "udp_multicast"], check=True, cwd=ROOT
+            )
             data = yaml.safe_load((ROOT / "configs/bench/udp_multicast.yaml").read_text())
             cfg = Path(tmp) / "udp.yaml"
             cfg.write_text(yaml.safe_dump(data))
             t = run(cfg, Path(tmp) / "udp", args.scenario, netns.exec_prefix(name))
-            print(f"lockstep {args.scenario}, cross-process (udp_multicast, spawned BCU): {t['wall_s']:.1f} s wall, "
-                  f"{t['real_time_factor']:.1f}x real time")
+            print(
+                f"lockstep {args.scenario}, cross-process (udp_multicast, spawned BCU): {t['wall_s']:.1f} s wall, "
+                f"{t['real_time_factor']:.1f}x real time"
+            )
         finally:
             netns.delete(name)
 

@@ -38,8 +38,9 @@ def main() -> None:
     wall0 = time.perf_counter()
     for k in range(steps):
         t = k * args.dt
-        ds, pedals = driver.step(dp, ds, sched.preview(t, dp.preview_s), sched.accel_at(t + dp.preview_s),
-                                 state.speed_mps, args.dt)
+        ds, pedals = driver.step(
+            dp, ds, sched.preview(t, dp.preview_s), sched.accel_at(t + dp.preview_s), state.speed_mps, args.dt
+        )
         u = PlantInputs(pedals.accelerator, pedals.brake_force_n)
         t0 = clock()
         state = step(state, u)
@@ -47,11 +48,15 @@ def main() -> None:
     wall = time.perf_counter() - wall0
     cost_us = sorted(c / 1e3 for c in cost_ns)
     p99 = cost_us[int(0.99 * (len(cost_us) - 1))]
-    print(f"plant step ({args.integrator}, dt {args.dt * 1e3:g} ms, {args.vehicle}, {sched.name}, "
-          f"{steps} steps): median {statistics.median(cost_us):.2f} us, p99 {p99:.2f} us, "
-          f"max {cost_us[-1]:.1f} us")
-    print(f"closed loop (driver + plant + timing): {sched.duration_s / wall:.1f} simulated s per wall s "
-          f"({wall:.1f} s wall for {sched.duration_s:.0f} s); distance {state.distance_m / 1e3:.3f} km")
+    print(
+        f"plant step ({args.integrator}, dt {args.dt * 1e3:g} ms, {args.vehicle}, {sched.name}, "
+        f"{steps} steps): median {statistics.median(cost_us):.2f} us, p99 {p99:.2f} us, "
+        f"max {cost_us[-1]:.1f} us"
+    )
+    print(
+        f"closed loop (driver + plant + timing): {sched.duration_s / wall:.1f} simulated s per wall s "
+        f"({wall:.1f} s wall for {sched.duration_s:.0f} s); distance {state.distance_m / 1e3:.3f} km"
+    )
 
 
 if __name__ == "__main__":

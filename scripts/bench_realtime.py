@@ -21,7 +21,6 @@ from hil.runtime import session
 ROOT = Path(__file__).resolve().parents[1]
 
 
-
 def rss_mib() -> float:
     for line in Path("/proc/self/status").read_text().splitlines():
         if line.startswith("VmRSS:"):
@@ -59,8 +58,9 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=60.0, help="length of each loop (default: %(default)s)")
     args = ap.parse_args()
     bench = dataclasses.replace(load_bench(ROOT / "configs/bench/embedded.yaml"), clock="realtime")
-    scenario = dataclasses.replace(load_scenario(ROOT / "configs/scenarios/udds.yaml"), duration_s=args.seconds,
-                                   max_speed_error_kmh=100.0)
+    scenario = dataclasses.replace(
+        load_scenario(ROOT / "configs/scenarios/udds.yaml"), duration_s=args.seconds, max_speed_error_kmh=100.0
+    )
     rss0 = rss_mib()
     gc.collect()
     gc.freeze()
@@ -70,11 +70,15 @@ def main() -> None:
         timing = json.loads((Path(tmp) / "rt" / "timing.json").read_text())
     rss1 = rss_mib()
     print(f"idle reference loop ({args.seconds:g} s, 1 kHz): {quantiles(ref)}")
-    print(f"bench loop, plant + CAN  ({args.seconds:g} s, 1 kHz): median {timing['lateness_median_us']:7.1f}  "
-          f"p99 {timing['lateness_p99_us']:7.1f}  p99.9 {timing['lateness_p999_us']:8.1f}  "
-          f"max {timing['lateness_max_us']:8.1f} us")
-    print(f"bench: overruns {timing['overruns']}, catch-up steps {timing['catchup_steps']}, skipped steps "
-          f"{timing['skipped_steps']}, BCU timeouts {s['bcu_timeouts']}, dropped records {s['dropped_records']}")
+    print(
+        f"bench loop, plant + CAN  ({args.seconds:g} s, 1 kHz): median {timing['lateness_median_us']:7.1f}  "
+        f"p99 {timing['lateness_p99_us']:7.1f}  p99.9 {timing['lateness_p999_us']:8.1f}  "
+        f"max {timing['lateness_max_us']:8.1f} us"
+    )
+    print(
+        f"bench: overruns {timing['overruns']}, catch-up steps {timing['catchup_steps']}, skipped steps "
+        f"{timing['skipped_steps']}, BCU timeouts {s['bcu_timeouts']}, dropped records {s['dropped_records']}"
+    )
     print(f"RSS: {rss0:.1f} MiB at start, {rss1:.1f} MiB at end")
 
 

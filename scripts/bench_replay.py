@@ -28,9 +28,26 @@ def write_trace(path: Path, seconds: float) -> None:
 
 
 def replay(trace: Path, out: Path, clock: str, speed: float) -> dict:
-    r = subprocess.run([sys.executable, "-m", "hil.cli", "replay", str(trace), "--config",
-                        str(ROOT / "configs/bench/embedded.yaml"), "--clock", clock, "--speed", str(speed),
-                        "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hil.cli",
+            "replay",
+            str(trace),
+            "--config",
+            str(ROOT / "configs/bench/embedded.yaml"),
+            "--clock",
+            clock,
+            "--speed",
+            str(speed),
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     if r.returncode == 2:
         raise SystemExit(f"replay failed:\n{r.stdout}\n{r.stderr}")
     return json.loads((out / "timing.json").read_text())
@@ -48,9 +65,12 @@ def main() -> None:
             t = replay(trace, Path(tmp) / f"{clock}{speed:g}", clock, speed)
             expected = duration / speed if clock == "realtime" else float("nan")
             error = f", {100 * (t['wall_s'] / expected - 1):+.3f} % off" if clock == "realtime" else ""
-            print(f"replay {duration:.2f} s trace, {clock}" + (f" --speed {speed:g}" if clock == "realtime" else "")
-                  + f": loop wall time {t['wall_s']:.3f} s{error}; lateness p99 {t['lateness_p99_us']} us, "
-                  f"overruns {t['overruns']}, skipped steps {t['skipped_steps']}")
+            print(
+                f"replay {duration:.2f} s trace, {clock}"
+                + (f" --speed {speed:g}" if clock == "realtime" else "")
+                + f": loop wall time {t['wall_s']:.3f} s{error}; lateness p99 {t['lateness_p99_us']} us, "
+                f"overruns {t['overruns']}, skipped steps {t['skipped_steps']}"
+            )
 
 
 if __name__ == "__main__":

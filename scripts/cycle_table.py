@@ -27,27 +27,44 @@ ORDER = ("udds", "hwfet", "us06", "wltc3b", "nedc")
 
 def run(scenario: Path, runs: Path) -> dict:
     out = runs / scenario.stem
-    r = subprocess.run([sys.executable, "-m", "hil.cli", "run", str(scenario), "--config",
-                        str(ROOT / "configs/bench/embedded.yaml"), "--out", str(out)],
-                       capture_output=True, text=True, cwd=ROOT)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hil.cli",
+            "run",
+            str(scenario),
+            "--config",
+            str(ROOT / "configs/bench/embedded.yaml"),
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     if r.returncode == 2 or not (out / "summary.json").exists():
         raise SystemExit(f"{scenario.name}: run failed ({r.returncode}):\n{r.stdout}\n{r.stderr}")
     return json.loads((out / "summary.json").read_text())
 
 
 def table(summaries: dict[str, dict]) -> str:
-    rows = ["| cycle | motor | algorithm | distance [km] | braking at the wheels [Wh] | regen into the battery [Wh] "
-            "| recovered [%] | SOC change [%] | fuel [g] | fuel [l/100 km] | speed error RMS / max [km/h] | verdict |",
-            "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |"]
+    rows = [
+        "| cycle | motor | algorithm | distance [km] | braking at the wheels [Wh] | regen into the battery [Wh] "
+        "| recovered [%] | SOC change [%] | fuel [g] | fuel [l/100 km] | speed error RMS / max [km/h] | verdict |",
+        "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
+    ]
     for name in sorted(summaries, key=lambda n: (ORDER.index(n.split("_")[0]), n)):
         s = summaries[name]
         cycle, car, alg = name.split("_")
         share = 100.0 * s["regen_energy_wh"] / s["braking_energy_wh"] if s["braking_energy_wh"] > 0 else 0.0
         litres = s["fuel_g"] / 745.0 / (s["distance_km"] / 100.0)  # gasoline, 745 g/l
-        rows.append(f"| {cycle.upper()} | {car[:2]} kW | {alg} | {s['distance_km']:.2f} | {s['braking_energy_wh']:.0f} "
-                    f"| {s['regen_energy_wh']:.0f} | {share:.1f} | {s['soc_end'] - s['soc_start']:+.2f} "
-                    f"| {s['fuel_g']:.0f} | {litres:.2f} | {s['speed_error_rms_kmh']:.2f} / "
-                    f"{s['speed_error_max_kmh']:.2f} | {s['verdict']} |")
+        rows.append(
+            f"| {cycle.upper()} | {car[:2]} kW | {alg} | {s['distance_km']:.2f} | {s['braking_energy_wh']:.0f} "
+            f"| {s['regen_energy_wh']:.0f} | {share:.1f} | {s['soc_end'] - s['soc_start']:+.2f} "
+            f"| {s['fuel_g']:.0f} | {litres:.2f} | {s['speed_error_rms_kmh']:.2f} / "
+            f"{s['speed_error_max_kmh']:.2f} | {s['verdict']} |"
+        )
     return "\n".join(rows)
 
 
@@ -56,13 +73,16 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="runs at a time (default: %(default)s)")
     ap.add_argument("--runs", type=Path, help="keep the run records here")
     ap.add_argument("--print-only", action="store_true", help="print the table, leave README.md alone")
-    ap.add_argument("--from-records", type=Path, metavar="DIR",
-                    help="make the table from the records of an earlier --runs DIR instead of running")
+    ap.add_argument(
+        "--from-records",
+        type=Path,
+        metavar="DIR",
+        help="make the table from the records of an earlier --runs DIR instead of running",
+    )
     args = ap.parse_args()
     scenarios = sorted(CYCLES.glob("*.yaml"))
     if args.from_records:
-        summaries = {s.stem: json.loads((args.from_records / s.stem / "summary.json").read_text())
-                     for s in scenarios}
+        summaries = {s.stem: json.loads((args.from_records / s.stem / "summary.json").read_text()) for s in scenarios}
     else:
         with tempfile.TemporaryDirectory() as tmp:
             runs = args.runs or Path(tmp)
@@ -76,8 +96,9 @@ def main() -> None:
         if BEGIN not in readme or END not in readme:
             raise SystemExit(f"{README}: no {BEGIN} ... {END} markers to put the table between")
         block = f"{BEGIN}\n{text}\n{END}"
-        README.write_text(re.sub(re.escape(BEGIN) + ".*?" + re.escape(END), lambda _: block, readme, flags=re.S),
-                          encoding="utf-8")
+        README.write_text(
+            re.sub(re.escape(BEGIN) + ".*?" + re.escape(END), lambda _: block, readme, flags=re.S), encoding="utf-8"
+        )
         print(f"{README}: table updated")
 
 

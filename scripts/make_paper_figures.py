@@ -20,10 +20,23 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for name in ("paper_10kw", "paper_30kw_I", "paper_30kw_II"):
             hil("run", name, "--config", str(ROOT / "configs/bench/embedded.yaml"), "--out", f"{tmp}/{name}")
-        hil("report", f"{tmp}/paper_10kw", "--out", str(ROOT / "docs/fig12"),
-            "--title", "Fig. 12 reproduction: 10 kW motor, algorithm I")
-        hil("report", f"{tmp}/paper_30kw_I", f"{tmp}/paper_30kw_II", "--out", str(ROOT / "docs/fig13"),
-            "--title", "Fig. 13 reproduction: 30 kW motor, algorithm I vs II (one recorded pedal)")
+        hil(
+            "report",
+            f"{tmp}/paper_10kw",
+            "--out",
+            str(ROOT / "docs/fig12"),
+            "--title",
+            "Fig. 12 reproduction: 10 kW motor, algorithm I",
+        )
+        hil(
+            "report",
+            f"{tmp}/paper_30kw_I",
+            f"{tmp}/paper_30kw_II",
+            "--out",
+            str(ROOT / "docs/fig13"),
+            "--title",
+            "Fig. 13 reproduction: 30 kW motor, algorithm I vs II (one recorded pedal)",
+        )
     print("docs/fig12, docs/fig13 written")
 
 

@@ -21,8 +21,12 @@ from hil.io.record.writer import read_signals
 ROOT = Path(__file__).resolve().parents[1]
 
 OUT = ROOT / "configs" / "scenarios" / "traces" / "paper_30kw_pedals.csv"
-COLUMNS = (("t_s", "time_s"), ("brake_pedal_force_n", "pedal_force_n"), ("accelerator", "accelerator"),
-           ("target_speed_kmh", "target_speed_kmh"))
+COLUMNS = (
+    ("t_s", "time_s"),
+    ("brake_pedal_force_n", "pedal_force_n"),
+    ("accelerator", "accelerator"),
+    ("target_speed_kmh", "target_speed_kmh"),
+)
 
 
 def main() -> None:
@@ -32,12 +36,27 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         run = Path(tmp) / "run"
         scenario = Path(tmp) / "paper_30kw_driver.yaml"
-        scenario.write_text("name: paper_30kw_driver\ndescription: the driver model on the 30 kW car\n"
-                            "schedule: paper\nvehicle: yeo2002_30kw\nalgorithm: I\nsoc_initial_pct: 60.0\n"
-                            "duration_s: null\ngrade_pct: 0.0\nmax_speed_error_kmh: 3.0\n")
-        subprocess.run([sys.executable, "-m", "hil.cli", "run", str(scenario), "--config",
-                        str(ROOT / "configs/bench/embedded.yaml"), "--out", str(run)], check=True, cwd=ROOT,
-                       stdout=subprocess.DEVNULL)
+        scenario.write_text(
+            "name: paper_30kw_driver\ndescription: the driver model on the 30 kW car\n"
+            "schedule: paper\nvehicle: yeo2002_30kw\nalgorithm: I\nsoc_initial_pct: 60.0\n"
+            "duration_s: null\ngrade_pct: 0.0\nmax_speed_error_kmh: 3.0\n"
+        )
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "hil.cli",
+                "run",
+                str(scenario),
+                "--config",
+                str(ROOT / "configs/bench/embedded.yaml"),
+                "--out",
+                str(run),
+            ],
+            check=True,
+            cwd=ROOT,
+            stdout=subprocess.DEVNULL,
+        )
         signals = read_signals(run / "signals.csv")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     with open(args.out, "w", newline="", encoding="utf-8") as f:

@@ -31,8 +31,9 @@ class Port(Protocol):
 
     def receive(self, now_s: float, timeout_s: float = 0.0, until: str | None = None) -> list[Any]: ...
 
-    def send_fields(self, name: str, fields: Mapping[str, Any], counter: int | None = None,
-                    timestamp: float = 0.0) -> int: ...
+    def send_fields(
+        self, name: str, fields: Mapping[str, Any], counter: int | None = None, timestamp: float = 0.0
+    ) -> int: ...
 
 
 PortT = TypeVar("PortT", bound=Port)
@@ -51,8 +52,9 @@ class BcuNode(Generic[PortT]):
     Its cycle times are the DBC's: the command's, the status's (a multiple of it), and the bench's
     cycle, which a lockstep BCU's supervision counts in."""
 
-    def __init__(self, port: PortT, params: RegenParams, geom: BrakeGeometry, algorithm: str,
-                 log: logging.Logger | None = None) -> None:
+    def __init__(
+        self, port: PortT, params: RegenParams, geom: BrakeGeometry, algorithm: str, log: logging.Logger | None = None
+    ) -> None:
         if algorithm not in ("I", "II"):
             raise ValueError(f"algorithm must be I or II, got {algorithm!r}")
         self.port = port
@@ -75,8 +77,14 @@ class BcuNode(Generic[PortT]):
         s, v, b = fields("BENCH_Sensor"), fields("BENCH_Vehicle"), fields("BENCH_Battery")
         if s is None or v is None or b is None:
             return None
-        return Measurements(s["master_cylinder_bar"], v["speed_kmh"], v["motor_speed_rad_s"], v["ratio"],
-                            b["soc_pct"], b["charge_limit_w"])
+        return Measurements(
+            s["master_cylinder_bar"],
+            v["speed_kmh"],
+            v["motor_speed_rad_s"],
+            v["ratio"],
+            b["soc_pct"],
+            b["charge_limit_w"],
+        )
 
     def decide(self, now_s: float) -> Command:
         """One BCU cycle after the inputs were received: supervision, then the algorithm or fail-safe."""
@@ -85,8 +93,10 @@ class BcuNode(Generic[PortT]):
         m = self._measurements()
         if not self.port.supervisor.healthy or m is None:
             if self.mode != MODE_FAILSAFE and self.mode != MODE_INIT:
-                self.log.warning("BCU: fail-safe (%s): no regen, front pressure follows the master cylinder",
-                                 self.port.supervisor.faults)
+                self.log.warning(
+                    "BCU: fail-safe (%s): no regen, front pressure follows the master cylinder",
+                    self.port.supervisor.faults,
+                )
             self.mode = MODE_INIT if self.mode == MODE_INIT and m is None else MODE_FAILSAFE
             self.stats.failsafe_cycles += 1
             p_m = m.master_cylinder_bar if m is not None and not math.isnan(m.master_cylinder_bar) else 0.0
@@ -104,17 +114,27 @@ class BcuNode(Generic[PortT]):
     def command_fields(self, cmd: Command) -> dict[str, Any]:
         sensor = self.port.latest.get(CYCLE_INPUT)
         echo = sensor.counter if sensor is not None and sensor.counter is not None else 0
-        return {"echo_counter": echo, "regen_torque_nm": cmd.regen_torque_nm,
-                "front_pressure_bar": cmd.front_pressure_bar, "regulate": cmd.regulate}
+        return {
+            "echo_counter": echo,
+            "regen_torque_nm": cmd.regen_torque_nm,
+            "front_pressure_bar": cmd.front_pressure_bar,
+            "regulate": cmd.regulate,
+        }
 
     def status_fields(self) -> dict[str, Any]:
         f = self.port.supervisor.active_faults()
         counts = self.port.supervisor.counts()
-        return {"mode": self.mode, "algorithm_ii": 0 if self.algorithm == "I" else 1,
-                "input_timeout": "timeout" in f, "crc_error": "crc" in f, "counter_error": "counter" in f,
-                "dlc_error": "dlc" in f, "sensor_invalid": "invalid" in f,
-                "regen_active": self.last_command.regen_torque_nm > 0.0,
-                "fault_count": min(255, counts["episodes"])}
+        return {
+            "mode": self.mode,
+            "algorithm_ii": 0 if self.algorithm == "I" else 1,
+            "input_timeout": "timeout" in f,
+            "crc_error": "crc" in f,
+            "counter_error": "counter" in f,
+            "dlc_error": "dlc" in f,
+            "sensor_invalid": "invalid" in f,
+            "regen_active": self.last_command.regen_torque_nm > 0.0,
+            "fault_count": min(255, counts["episodes"]),
+        }
 
     def lockstep_cycle(self, cycle: int, wait_s: float = 0.0) -> bool:
         """Answer one bench cycle: take its frames up to BENCH_Sensor (waiting up to wait_s), reply

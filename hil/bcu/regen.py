@@ -15,15 +15,18 @@ class RegenParams:
     v2_kmh: float = param("W2(v) = 1 above V2, Fig. 3b (assumption: 20 km/h)", gt=0)
     soc_full_weight_pct: float = param("W1(SOC) = 1 up to here, Fig. 3a (paper: 80 %)", ge=0, le=100)
     soc_zero_weight_pct: float = param("W1(SOC) = 0 from here on, Fig. 3a (paper: 90 %)", ge=0, le=100)
-    torque_fraction_of_max: float = param("regen torque limit as a share of max motor torque (paper: 0.5)",
-                                          gt=0, le=1)
-    brake_detect_bar: float = param("master cylinder pressure below which the driver is not braking "
-                                    "(above the sensor's noise)", ge=0)
+    torque_fraction_of_max: float = param("regen torque limit as a share of max motor torque (paper: 0.5)", gt=0, le=1)
+    brake_detect_bar: float = param(
+        "master cylinder pressure below which the driver is not braking (above the sensor's noise)", ge=0
+    )
 
     def __post_init__(self) -> None:
         require(self.v2_kmh > self.v1_kmh, "v2_kmh", f"must be above v1_kmh ({self.v1_kmh:g} km/h)")
-        require(self.soc_zero_weight_pct > self.soc_full_weight_pct, "soc_zero_weight_pct",
-                f"must be above soc_full_weight_pct ({self.soc_full_weight_pct:g} %)")
+        require(
+            self.soc_zero_weight_pct > self.soc_full_weight_pct,
+            "soc_zero_weight_pct",
+            f"must be above soc_full_weight_pct ({self.soc_full_weight_pct:g} %)",
+        )
 
 
 class Measurements(NamedTuple):
@@ -90,8 +93,7 @@ def motor_regen_capability_nm(p: RegenParams, g: BrakeGeometry, motor_speed_rad_
     w = motor_speed_rad_s
     if w >= g.motor_max_speed_rad_s:
         return 0.0
-    envelope = g.motor_max_torque_nm if w * g.motor_max_torque_nm <= g.motor_max_power_w \
-        else g.motor_max_power_w / w
+    envelope = g.motor_max_torque_nm if w * g.motor_max_torque_nm <= g.motor_max_power_w else g.motor_max_power_w / w
     cap = p.torque_fraction_of_max * g.motor_max_torque_nm
     return envelope if envelope < cap else cap
 

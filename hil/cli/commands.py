@@ -34,7 +34,7 @@ def simulate(args: argparse.Namespace) -> int:
         ("vehicle", cfg.name),
         ("schedule", f"{sched.name} ({sched.duration_s:.0f} s, {sched.distance_m / 1e3:.3f} km)"),
         ("distance_km", f"{km:.3f}"),
-        ("speed_error_rms_kmh", f"{np.sqrt(np.mean(err ** 2)):.3f}"),
+        ("speed_error_rms_kmh", f"{np.sqrt(np.mean(err**2)):.3f}"),
         ("speed_error_max_kmh", f"{np.abs(err).max():.3f}"),
         ("traction_energy_wh", f"{e['traction_energy_wh']:.1f}"),
         ("braking_energy_wh", f"{e['braking_energy_wh']:.1f}"),
@@ -48,7 +48,6 @@ def simulate(args: argparse.Namespace) -> int:
     for key, value in rows:
         print(f"  {key:22s} {value}")
     return EXIT_OK
-
 
 
 BENCH_DIR = project_dir("configs") / "bench"
@@ -78,11 +77,16 @@ def _bench_config(args: argparse.Namespace):
     bench = load_bench(path)
     if args.interface or args.channel or args.bitrate or args.bus_option:
         if bench.bus is None and not args.interface:
-            raise ConfigError(f"{path}: the embedded bench has no bus: --channel, --bitrate and --bus-option "
-                              "need --interface too")
+            raise ConfigError(
+                f"{path}: the embedded bench has no bus: --channel, --bitrate and --bus-option need --interface too"
+            )
         base = bench.bus or BusConfig(args.interface, "vcan0" if args.interface == "socketcan" else None, None, {})
-        bus = BusConfig(args.interface or base.interface, args.channel or base.channel,
-                        args.bitrate or base.bitrate, {**base.options, **dict(args.bus_option)})
+        bus = BusConfig(
+            args.interface or base.interface,
+            args.channel or base.channel,
+            args.bitrate or base.bitrate,
+            {**base.options, **dict(args.bus_option)},
+        )
         mode = "spawn" if bench.bcu.mode == "embedded" else bench.bcu.mode
         bench = dataclasses.replace(bench, bus=bus, bcu=dataclasses.replace(bench.bcu, mode=mode))
     for key in ("clock",):
@@ -100,10 +104,12 @@ def _resolve(args: argparse.Namespace, codec_bitrate: int | None):
 
     bench = load_bench(args.config) if args.config else None
     bus = bench.bus if bench is not None and bench.bus is not None else None
-    settings = BusSettings(args.interface or (bus.interface if bus else "socketcan"),
-                           args.channel or (bus.channel if bus else "vcan0"),
-                           args.bitrate or (bus.bitrate if bus else None) or codec_bitrate,
-                           {**(bus.options if bus else {}), **dict(args.bus_option)})
+    settings = BusSettings(
+        args.interface or (bus.interface if bus else "socketcan"),
+        args.channel or (bus.channel if bus else "vcan0"),
+        args.bitrate or (bus.bitrate if bus else None) or codec_bitrate,
+        {**(bus.options if bus else {}), **dict(args.bus_option)},
+    )
     return bench, settings
 
 
@@ -128,15 +134,33 @@ def _print_summary(summary: dict) -> None:
         print(f"  {key:22s} {value}")
 
 
-def _run_and_report(bench, scenario, scenario_dir, out: Path | None, default_name: str, stop, then_idle=False,
-                    status=None, speed: float = 1.0) -> int:
+def _run_and_report(
+    bench,
+    scenario,
+    scenario_dir,
+    out: Path | None,
+    default_name: str,
+    stop,
+    then_idle=False,
+    status=None,
+    speed: float = 1.0,
+) -> int:
     from hil.runtime import session
 
     if stop.is_set():
         print("hil-bench: stopped before the run started (nothing recorded)", file=sys.stderr)
         return EXIT_INTERRUPTED
-    summary = session.run(bench, scenario, out or _default_out(default_name), scenario_dir, stop, then_idle, status,
-                          speed, unique_out=out is None)
+    summary = session.run(
+        bench,
+        scenario,
+        out or _default_out(default_name),
+        scenario_dir,
+        stop,
+        then_idle,
+        status,
+        speed,
+        unique_out=out is None,
+    )
     if status is not None and sys.stderr.isatty():
         print(file=sys.stderr)  # end the status line before the summary
     print(f"run record: {summary['record']}")
@@ -148,8 +172,9 @@ def _run_and_report(bench, scenario, scenario_dir, out: Path | None, default_nam
         print(f"hil-bench: {summary['failed_checks'][0]}", file=sys.stderr)
         return EXIT_BAD_INPUT
     if summary.get("interrupted"):
-        print("hil-bench: interrupted before the scenario's end (the record is complete up to the stop)",
-              file=sys.stderr)
+        print(
+            "hil-bench: interrupted before the scenario's end (the record is complete up to the stop)", file=sys.stderr
+        )
         return EXIT_INTERRUPTED
     return EXIT_OK if summary["verdict"] == "pass" or stop.is_set() and scenario is None else EXIT_FAILED
 
@@ -179,10 +204,13 @@ def run(args: argparse.Namespace) -> int:
     scenario, scenario_dir = _scenario(args.scenario)
     if args.algorithm:
         import dataclasses
+
         scenario = dataclasses.replace(scenario, algorithm=args.algorithm)
     bench, _ = _bench_config(args)
-    print(f"hil-bench run: {scenario.name} ({scenario.description}), clock {bench.clock}, BCU {bench.bcu.mode}"
-          + (f" on {bench.bus.interface} {bench.bus.channel}" if bench.bus else " on an in-process virtual bus"))
+    print(
+        f"hil-bench run: {scenario.name} ({scenario.description}), clock {bench.clock}, BCU {bench.bcu.mode}"
+        + (f" on {bench.bus.interface} {bench.bus.channel}" if bench.bus else " on an in-process virtual bus")
+    )
     return _run_and_report(bench, scenario, scenario_dir, _out(args), scenario.name, STOP)
 
 
@@ -201,19 +229,32 @@ def daemon(args: argparse.Namespace) -> int:
 
     def status(core) -> None:  # every second: in place on a terminal, a line every 10 s into a log
         s = core.state
-        line = (f"t {core.t:8.1f} s  v {mps_to_kmh(s.speed_mps):6.1f} km/h  SOC {fraction_to_pct(s.soc):5.1f} %  "
-                f"P_mc {s.master_cylinder_bar:5.1f} bar  BCU {'ok' if core.bcu_healthy else 'FAIL-SAFE'}")
+        line = (
+            f"t {core.t:8.1f} s  v {mps_to_kmh(s.speed_mps):6.1f} km/h  SOC {fraction_to_pct(s.soc):5.1f} %  "
+            f"P_mc {s.master_cylinder_bar:5.1f} bar  BCU {'ok' if core.bcu_healthy else 'FAIL-SAFE'}"
+        )
         if tty:
             print(f"\r{line}  ", end="", file=sys.stderr, flush=True)
         elif round(core.t) % 10 == 0:
             print(line, file=sys.stderr, flush=True)
 
     where = f"{bench.bus.interface} {bench.bus.channel}" if bench.bus else "an in-process virtual bus"
-    logging.getLogger("hil.daemon").info("bench starting on %s, BCU %s, %s; SIGTERM or Ctrl-C stops",
-                                         where, bench.bcu.mode, f"scenario {scenario.name}" if scenario
-                                         else "at rest")
-    code = _run_and_report(bench, scenario, scenario_dir, _out(args), scenario.name if scenario else "daemon", stop,
-                           then_idle=scenario is None or args.then == "idle", status=status)
+    logging.getLogger("hil.daemon").info(
+        "bench starting on %s, BCU %s, %s; SIGTERM or Ctrl-C stops",
+        where,
+        bench.bcu.mode,
+        f"scenario {scenario.name}" if scenario else "at rest",
+    )
+    code = _run_and_report(
+        bench,
+        scenario,
+        scenario_dir,
+        _out(args),
+        scenario.name if scenario else "daemon",
+        stop,
+        then_idle=scenario is None or args.then == "idle",
+        status=status,
+    )
     # a stop is how a daemon ends, mid-scenario too; a scenario that ran to its end and failed still says so
     return EXIT_OK if code == EXIT_INTERRUPTED else code
 
@@ -227,31 +268,50 @@ def replay(args: argparse.Namespace) -> int:
 
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     trace = Path(args.trace).resolve()
-    for option, value, ok in (("--start", args.start, args.start is None or args.start >= 0),
-                              ("--end", args.end, args.end is None or args.end > (args.start or 0.0)),
-                              ("--max-gap", args.max_gap, args.max_gap > 0),
-                              ("--max-speed-error", args.max_speed_error, args.max_speed_error > 0)):
+    for option, value, ok in (
+        ("--start", args.start, args.start is None or args.start >= 0),
+        ("--end", args.end, args.end is None or args.end > (args.start or 0.0)),
+        ("--max-gap", args.max_gap, args.max_gap > 0),
+        ("--max-speed-error", args.max_speed_error, args.max_speed_error > 0),
+    ):
         if not ok:
-            raise UsageError(f"{option} {value:g}: must be > 0" + (" and after --start" if option == "--end" else "")
-                             if option != "--start" else f"--start {value:g}: must be >= 0")
+            raise UsageError(
+                f"{option} {value:g}: must be > 0" + (" and after --start" if option == "--end" else "")
+                if option != "--start"
+                else f"--start {value:g}: must be >= 0"
+            )
     if not MIN_SPEED <= args.speed <= MAX_SPEED:
         raise UsageError(f"--speed {args.speed:g}: must be within {MIN_SPEED:g}..{MAX_SPEED:g}")
-    cfg = ReplayConfig(str(trace), args.format, args.dbc, args.signal, args.start, args.end, args.resample,
-                       args.max_gap)
+    cfg = ReplayConfig(
+        str(trace), args.format, args.dbc, args.signal, args.start, args.end, args.resample, args.max_gap
+    )
     if args.scenario:
         scenario, scenario_dir = _scenario(args.scenario)
     else:  # the trace alone: the bench's vehicle and algorithm; its target speed, if it has one
-        scenario, scenario_dir = ScenarioConfig(
-            f"replay-{trace.stem}", f"replay of {trace.name}", None, None, None, None, None, 0.0,
-            args.max_speed_error, driver=cfg), None
+        scenario, scenario_dir = (
+            ScenarioConfig(
+                f"replay-{trace.stem}",
+                f"replay of {trace.name}",
+                None,
+                None,
+                None,
+                None,
+                None,
+                0.0,
+                args.max_speed_error,
+                driver=cfg,
+            ),
+            None,
+        )
     scenario = dataclasses.replace(scenario, driver=cfg, **({"algorithm": args.algorithm} if args.algorithm else {}))
     bench, _ = _bench_config(args)
     if bench.clock == "lockstep" and args.speed != 1.0:
         raise UsageError(f"--speed {args.speed:g}: applies to --clock realtime (lockstep runs as fast as it can)")
-    print(f"hil-bench replay: {trace} ({scenario.name}), clock {bench.clock}"
-          + (f" at {args.speed:g}x" if bench.clock == "realtime" and args.speed != 1 else ""))
-    return _run_and_report(bench, scenario, scenario_dir, _out(args), scenario.name, STOP,
-                           speed=args.speed)
+    print(
+        f"hil-bench replay: {trace} ({scenario.name}), clock {bench.clock}"
+        + (f" at {args.speed:g}x" if bench.clock == "realtime" and args.speed != 1 else "")
+    )
+    return _run_and_report(bench, scenario, scenario_dir, _out(args), scenario.name, STOP, speed=args.speed)
 
 
 def report(args: argparse.Namespace) -> int:
@@ -280,11 +340,14 @@ def bcu(args: argparse.Namespace) -> int:
     bench, settings = _resolve(args, codec.bitrate)
     cfg = load_vehicle(args.vehicle or (bench.vehicle if bench else "yeo2002_10kw"))
     algorithm = args.algorithm or (bench.bcu.algorithm if bench else "I")
-    timeout_cycles = args.timeout_cycles if args.timeout_cycles is not None else (
-        bench.bcu.timeout_cycles if bench else 5.0)
+    timeout_cycles = (
+        args.timeout_cycles if args.timeout_cycles is not None else (bench.bcu.timeout_cycles if bench else 5.0)
+    )
     if not timeout_cycles > 1:
-        raise UsageError(f"--timeout-cycles {timeout_cycles:g}: must exceed 1 (cycle times without a valid frame "
-                         "before the BCU goes fail-safe)")
+        raise UsageError(
+            f"--timeout-cycles {timeout_cycles:g}: must exceed 1 (cycle times without a valid frame "
+            "before the BCU goes fail-safe)"
+        )
     try:
         node = links.bcu_node(settings, codec, cfg, algorithm, timeout_cycles)
     except BusError as e:
@@ -292,12 +355,18 @@ def bcu(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     port = node.port
     log = logging.getLogger("hil.bcu")
-    log.info("BCU up: algorithm %s, %s, %s", algorithm, "lockstep" if args.lockstep else "realtime",
-             settings.describe())
+    log.info(
+        "BCU up: algorithm %s, %s, %s", algorithm, "lockstep" if args.lockstep else "realtime", settings.describe()
+    )
     try:
         (links.serve_lockstep if args.lockstep else links.serve_realtime)(node, STOP)
     finally:
         port.close()
-        log.info("BCU down: %d cycles, %d in fail-safe, %d with regen, faults %s", node.stats.cycles,
-                 node.stats.failsafe_cycles, node.stats.regen_cycles, port.supervisor.counts())
+        log.info(
+            "BCU down: %d cycles, %d in fail-safe, %d with regen, faults %s",
+            node.stats.cycles,
+            node.stats.failsafe_cycles,
+            node.stats.regen_cycles,
+            port.supervisor.counts(),
+        )
     return EXIT_OK

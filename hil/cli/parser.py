@@ -29,22 +29,36 @@ def _positive_int(text: str) -> int:
 
 def add_bus_arguments(ap: argparse.ArgumentParser) -> None:
     g = ap.add_argument_group("CAN bus (python-can); these override the --config file")
-    g.add_argument("--config", help="bench configuration YAML, e.g. configs/bench/vcan0.yaml; for run, daemon "
-                                    "and replay 'auto' (the default) takes vcan0 when it is up, else the embedded "
-                                    "bench; for bcu the file's bus (default: socketcan vcan0)")
-    g.add_argument("--interface",
-                   help="python-can interface: socketcan, udp_multicast, pcan, kvaser, vector, ...; 'auto' takes "
-                        "python-can's own config file and environment (default: the config's bus; given with "
-                        "the embedded config, the BCU is spawned on this bus)")
-    g.add_argument("--channel", help="interface channel, e.g. vcan0, can0, PCAN_USBBUS1, or a multicast group "
-                                     "(default: the config's)")
+    g.add_argument(
+        "--config",
+        help="bench configuration YAML, e.g. configs/bench/vcan0.yaml; for run, daemon "
+        "and replay 'auto' (the default) takes vcan0 when it is up, else the embedded "
+        "bench; for bcu the file's bus (default: socketcan vcan0)",
+    )
+    g.add_argument(
+        "--interface",
+        help="python-can interface: socketcan, udp_multicast, pcan, kvaser, vector, ...; 'auto' takes "
+        "python-can's own config file and environment (default: the config's bus; given with "
+        "the embedded config, the BCU is spawned on this bus)",
+    )
+    g.add_argument(
+        "--channel",
+        help="interface channel, e.g. vcan0, can0, PCAN_USBBUS1, or a multicast group (default: the config's)",
+    )
     g.add_argument("--bitrate", type=_positive_int, help="bit rate in bit/s (default: the DBC's, 500000)")
-    g.add_argument("--bus-option", type=_bus_option, action="append", default=[], metavar="KEY=VALUE",
-                   help="interface-specific option passed to python-can, repeatable (e.g. port=43114)")
+    g.add_argument(
+        "--bus-option",
+        type=_bus_option,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="interface-specific option passed to python-can, repeatable (e.g. port=43114)",
+    )
 
 
-def add_run_arguments(ap: argparse.ArgumentParser, clock: bool = True, algorithm: bool = True,
-                      out: str = "runs/<scenario>-<date>-<time>") -> None:
+def add_run_arguments(
+    ap: argparse.ArgumentParser, clock: bool = True, algorithm: bool = True, out: str = "runs/<scenario>-<date>-<time>"
+) -> None:
     """The options a bench run shares across run, daemon and replay."""
     if clock:
         ap.add_argument("--clock", choices=("realtime", "lockstep"), help="override the config's clock")
@@ -54,7 +68,6 @@ def add_run_arguments(ap: argparse.ArgumentParser, clock: bool = True, algorithm
     ap.add_argument("--out", help=f"record directory (default: {out})")
 
 
-
 def build_parser() -> argparse.ArgumentParser:
     from hil.config import TRACE_FORMATS
     from hil.plant.driving_schedule import BUILTIN
@@ -62,109 +75,151 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="hil-bench",
         description="Hardware-in-the-loop bench for regenerative braking of a parallel HEV "
-                    "(Yeo & Kim 2002): plant, rig emulation and BCU over CAN.")
+        "(Yeo & Kim 2002): plant, rig emulation and BCU over CAN.",
+    )
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     sim = sub.add_parser(
-        "simulate", help="run the plant and driver model alone on a schedule, print a summary",
+        "simulate",
+        help="run the plant and driver model alone on a schedule, print a summary",
         description="Run the HEV plant with the PID driver on a driving schedule in simulated time "
-                    "(no bus, no BCU: conventional braking) and print distance, tracking, energies, fuel "
-                    "and SOC.")
-    sim.add_argument("--vehicle", default="yeo2002_10kw",
-                     help="parameter set under configs/vehicle/ or a YAML path (default: %(default)s)")
-    sim.add_argument("--schedule", default="udds",
-                     help=f"builtin schedule ({', '.join(BUILTIN)}) or a CSV path with a time_s/time_min "
-                          "column and a speed_mps/speed_kmh/speed_mph column (default: %(default)s)")
+        "(no bus, no BCU: conventional braking) and print distance, tracking, energies, fuel "
+        "and SOC.",
+    )
+    sim.add_argument(
+        "--vehicle",
+        default="yeo2002_10kw",
+        help="parameter set under configs/vehicle/ or a YAML path (default: %(default)s)",
+    )
+    sim.add_argument(
+        "--schedule",
+        default="udds",
+        help=f"builtin schedule ({', '.join(BUILTIN)}) or a CSV path with a time_s/time_min "
+        "column and a speed_mps/speed_kmh/speed_mph column (default: %(default)s)",
+    )
     sim.add_argument("--dt", type=float, default=1e-3, help="plant step in seconds (default: %(default)s)")
     sim.set_defaults(func=commands.simulate)
 
     bcu = sub.add_parser(
-        "bcu", help="run the brake control unit as a CAN node",
+        "bcu",
+        help="run the brake control unit as a CAN node",
         description="The reference brake control unit: receives the bench's sensor and vehicle frames, "
-                    "runs the regenerative braking algorithm of Fig. 4 and sends regen torque and front "
-                    "pressure commands every 10 ms (E2E-protected). Inputs that time out, fail their CRC, "
-                    "freeze their counter or have a wrong length put it in fail-safe: no regen, front "
-                    "pressure follows the master cylinder. SIGTERM or SIGINT stop it cleanly (exit 0); a "
-                    "bus that cannot be opened exits 2.")
+        "runs the regenerative braking algorithm of Fig. 4 and sends regen torque and front "
+        "pressure commands every 10 ms (E2E-protected). Inputs that time out, fail their CRC, "
+        "freeze their counter or have a wrong length put it in fail-safe: no regen, front "
+        "pressure follows the master cylinder. SIGTERM or SIGINT stop it cleanly (exit 0); a "
+        "bus that cannot be opened exits 2.",
+    )
     add_bus_arguments(bcu)
-    bcu.add_argument("--algorithm", choices=("I", "II"),
-                     help="I limits regen to the demanded front braking; II does not (default: I)")
+    bcu.add_argument(
+        "--algorithm",
+        choices=("I", "II"),
+        help="I limits regen to the demanded front braking; II does not (default: I)",
+    )
     bcu.add_argument("--vehicle", help="calibration: the vehicle parameter set (default: yeo2002_10kw)")
     bcu.add_argument("--dbc", help="DBC file (default: the project's dbc/hil_bench.dbc)")
-    bcu.add_argument("--lockstep", action="store_true",
-                     help="answer each bench cycle at once instead of running on a 10 ms timer")
-    bcu.add_argument("--timeout-cycles", type=float,
-                     help="input timeout in cycle times of each frame (default: 5)")
+    bcu.add_argument(
+        "--lockstep", action="store_true", help="answer each bench cycle at once instead of running on a 10 ms timer"
+    )
+    bcu.add_argument("--timeout-cycles", type=float, help="input timeout in cycle times of each frame (default: 5)")
     bcu.set_defaults(func=commands.bcu)
 
     run = sub.add_parser(
-        "run", help="run one scenario start to end (bench + BCU), print and record its summary",
+        "run",
+        help="run one scenario start to end (bench + BCU), print and record its summary",
         description="Run a scenario: the bench steps the plant and the emulated rig and exchanges frames "
-                    "with a BCU (embedded by default, spawned as its own process, or external). Exit code 0: "
-                    "the run passed; 1: a check failed; 2: bad input or setup (nothing recorded as passed); "
-                    "130: stopped before the scenario's end.")
+        "with a BCU (embedded by default, spawned as its own process, or external). Exit code 0: "
+        "the run passed; 1: a check failed; 2: bad input or setup (nothing recorded as passed); "
+        "130: stopped before the scenario's end.",
+    )
     run.add_argument("scenario", help="scenario YAML, or a name under configs/scenarios/ (udds, paper, ...)")
     add_bus_arguments(run)
     add_run_arguments(run)
     run.set_defaults(func=commands.run)
 
     daemon = sub.add_parser(
-        "daemon", help="the long-running realtime bench on a bus",
+        "daemon",
+        help="the long-running realtime bench on a bus",
         description="Power the bench on: the vehicle at rest, sensor and vehicle frames flowing every 10 ms "
-                    "so a BCU (ours or real hardware) sees a live bench; run a scenario when given one. A "
-                    "status line shows speed, SOC, master cylinder pressure and the BCU's health. SIGTERM "
-                    "or SIGINT stops it cleanly with the record complete (exit 0).")
+        "so a BCU (ours or real hardware) sees a live bench; run a scenario when given one. A "
+        "status line shows speed, SOC, master cylinder pressure and the BCU's health. SIGTERM "
+        "or SIGINT stops it cleanly with the record complete (exit 0).",
+    )
     add_bus_arguments(daemon)
     daemon.add_argument("--scenario", help="scenario to run once the bench is up")
-    daemon.add_argument("--then", choices=("idle", "exit"), default="exit",
-                        help="after the scenario: stay up at rest until stopped (the scenario's summary and verdict "
-                             "are taken at its end), or exit (default: %(default)s)")
+    daemon.add_argument(
+        "--then",
+        choices=("idle", "exit"),
+        default="exit",
+        help="after the scenario: stay up at rest until stopped (the scenario's summary and verdict "
+        "are taken at its end), or exit (default: %(default)s)",
+    )
     add_run_arguments(daemon, clock=False, algorithm=False, out="runs/<scenario or daemon>-<date>-<time>")
     daemon.set_defaults(func=commands.daemon)
 
     rep = sub.add_parser(
-        "replay", help="drive the bench with a logged brake pedal trace (CSV or CAN log)",
+        "replay",
+        help="drive the bench with a logged brake pedal trace (CSV or CAN log)",
         description="Replay a recorded brake input into the bench: the trace replaces the driver model's "
-                    "brake (and its accelerator, when the trace has one). Pressure traces drive the master "
-                    "cylinder directly; pedal force and travel go through the pedal, booster and master "
-                    "cylinder model. Formats, detected from the file: CSV with a time column (time_s, t_s or "
-                    "time_ms) and one brake column (master_cylinder_bar, master_cylinder_kpa, pedal_force_n, "
-                    "brake_travel_mm, brake_travel_fraction), optional accelerator and target_speed_kmh/_mps "
-                    "columns (a bench record's signals.csv works as it is); CAN logs (candump .log, Vector "
-                    ".asc and .blf, .mf4 with asammdf) with the pressure decoded through the project's DBC "
-                    "or --dbc/--signal. Without an accelerator the driver follows the scenario's schedule "
-                    "(or the trace's target speed) for traction; with neither, the car coasts. Exit codes "
-                    "as for run.")
+        "brake (and its accelerator, when the trace has one). Pressure traces drive the master "
+        "cylinder directly; pedal force and travel go through the pedal, booster and master "
+        "cylinder model. Formats, detected from the file: CSV with a time column (time_s, t_s or "
+        "time_ms) and one brake column (master_cylinder_bar, master_cylinder_kpa, pedal_force_n, "
+        "brake_travel_mm, brake_travel_fraction), optional accelerator and target_speed_kmh/_mps "
+        "columns (a bench record's signals.csv works as it is); CAN logs (candump .log, Vector "
+        ".asc and .blf, .mf4 with asammdf) with the pressure decoded through the project's DBC "
+        "or --dbc/--signal. Without an accelerator the driver follows the scenario's schedule "
+        "(or the trace's target speed) for traction; with neither, the car coasts. Exit codes "
+        "as for run.",
+    )
     rep.add_argument("trace", help="the trace file")
-    rep.add_argument("--scenario", help="scenario for vehicle, algorithm, schedule and criteria (default: the "
-                                        "trace alone on the bench config's vehicle)")
+    rep.add_argument(
+        "--scenario",
+        help="scenario for vehicle, algorithm, schedule and criteria (default: the "
+        "trace alone on the bench config's vehicle)",
+    )
     add_bus_arguments(rep)
     add_run_arguments(rep)
-    rep.add_argument("--speed", type=float, default=1.0,
-                     help="realtime: replay this many times faster than recorded, 0.01 to 100 (default: "
-                          "%(default)s)")
+    rep.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="realtime: replay this many times faster than recorded, 0.01 to 100 (default: %(default)s)",
+    )
     rep.add_argument("--format", choices=TRACE_FORMATS, help="override the detected format")
     rep.add_argument("--dbc", help="DBC that decodes the pressure of a CAN log (needs --signal)")
     rep.add_argument("--signal", help="the pressure signal in --dbc, SIGNAL or MESSAGE.SIGNAL, in bar or kPa")
     rep.add_argument("--start", type=float, help="replay from this time of the trace, in s (default: its start)")
     rep.add_argument("--end", type=float, help="replay up to this time of the trace, in s (default: its end)")
-    rep.add_argument("--resample", choices=("zoh", "linear"), default="zoh",
-                     help="onto the plant rate: zero-order hold or linear (default: %(default)s)")
-    rep.add_argument("--max-gap", type=float, default=0.5,
-                     help="a longer gap between samples is an error, in s (default: %(default)s)")
-    rep.add_argument("--max-speed-error", type=float, default=3.0,
-                     help="without --scenario: speed error bound against the trace's target speed, km/h "
-                          "(default: %(default)s)")
+    rep.add_argument(
+        "--resample",
+        choices=("zoh", "linear"),
+        default="zoh",
+        help="onto the plant rate: zero-order hold or linear (default: %(default)s)",
+    )
+    rep.add_argument(
+        "--max-gap",
+        type=float,
+        default=0.5,
+        help="a longer gap between samples is an error, in s (default: %(default)s)",
+    )
+    rep.add_argument(
+        "--max-speed-error",
+        type=float,
+        default=3.0,
+        help="without --scenario: speed error bound against the trace's target speed, km/h (default: %(default)s)",
+    )
     rep.set_defaults(func=commands.replay)
 
     report = sub.add_parser(
-        "report", help="plot runs like the paper's Fig. 12/13 and summarise them in Markdown",
+        "report",
+        help="plot runs like the paper's Fig. 12/13 and summarise them in Markdown",
         description="Write fig_<scenario>.png (target and actual speed, motor torque, SOC, front and rear "
-                    "pressure, CVT ratio against time, the runs overlaid, e.g. algorithm I against II) and "
-                    "report.md (a table of the runs' energies, SOC, fuel, tracking and criteria) for run "
-                    "records of the same schedule.")
+        "pressure, CVT ratio against time, the runs overlaid, e.g. algorithm I against II) and "
+        "report.md (a table of the runs' energies, SOC, fuel, tracking and criteria) for run "
+        "records of the same schedule.",
+    )
     report.add_argument("runs", nargs="+", metavar="RUN_DIR", help="run record directories (hil-bench run --out)")
-    report.add_argument("--out", default="report", help="directory for the figure and report.md "
-                                                        "(default: %(default)s)")
+    report.add_argument("--out", default="report", help="directory for the figure and report.md (default: %(default)s)")
     report.add_argument("--title", help="figure and report title (default: from the scenario)")
     report.set_defaults(func=commands.report)
     return ap

@@ -11,8 +11,7 @@ from hil.params import param, require
 class AccumulatorParams:
     gas_volume_l: float = param("gas volume at pre-charge (accumulator size)", gt=0)
     precharge_bar: float = param("gas pre-charge pressure (assumption: 80 bar)", gt=0)
-    polytropic_index: float = param("gas law exponent n of p V^n = const (1 isothermal, 1.4 adiabatic)",
-                                    ge=1, le=1.4)
+    polytropic_index: float = param("gas law exponent n of p V^n = const (1 isothermal, 1.4 adiabatic)", ge=1, le=1.4)
     pump_flow_cm3_s: float = param("pump delivery while on", gt=0)
     relief_bar: float = param("pump relief valve setting", gt=0)
     leakage_cm3_s: float = param("steady internal leakage of valves back to the reservoir", ge=0)
@@ -38,8 +37,9 @@ def fluid_cm3(p: AccumulatorParams, pressure: float) -> float:
     return p.gas_volume_l * 1e3 * (1.0 - (p.precharge_bar / pressure) ** (1.0 / p.polytropic_index))
 
 
-def fluid_step_cm3(p: AccumulatorParams, fluid: float, pressure: float, pump_on: bool, drawn_cm3: float,
-                   dt_s: float) -> float:
+def fluid_step_cm3(
+    p: AccumulatorParams, fluid: float, pressure: float, pump_on: bool, drawn_cm3: float, dt_s: float
+) -> float:
     """Stored fluid after one step: pump in (while on and below relief), leakage and the valve's draw out."""
     inflow = p.pump_flow_cm3_s * dt_s if pump_on and pressure < p.relief_bar else 0.0
     out = fluid + inflow - (p.leakage_cm3_s * dt_s if fluid > 0.0 else 0.0) - drawn_cm3

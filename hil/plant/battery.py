@@ -26,12 +26,12 @@ class BatteryParams:
     r_chg: Table = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        require(self.soc_max_pct > self.soc_min_pct, "soc_max_pct",
-                f"must be above soc_min_pct ({self.soc_min_pct:g})")
+        require(self.soc_max_pct > self.soc_min_pct, "soc_max_pct", f"must be above soc_min_pct ({self.soc_min_pct:g})")
         for key in ("ocv_v", "r_discharge_ohm", "r_charge_ohm"):
             require_table(self.soc_table_pct, getattr(self, key), "soc_table_pct", key)
-        require(self.soc_table_pct[0] == 0.0 and self.soc_table_pct[-1] == 100.0, "soc_table_pct",
-                "must span 0 to 100 %")
+        require(
+            self.soc_table_pct[0] == 0.0 and self.soc_table_pct[-1] == 100.0, "soc_table_pct", "must span 0 to 100 %"
+        )
         require(self.voltage_max_v > self.voltage_min_v, "voltage_max_v", "must be above voltage_min_v")
         soc = tuple(s / 100.0 for s in self.soc_table_pct)
         object.__setattr__(self, "ocv", Table(soc, self.ocv_v))

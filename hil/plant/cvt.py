@@ -19,15 +19,18 @@ class CvtParams:
     b: Table = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        require(self.ratio_max > self.ratio_min, "ratio_max",
-                f"must be above ratio_min ({self.ratio_min:g}): the range is upside down")
-        require_table(self.shift_ratio, self.shift_coefficient_per_n_rad, "shift_ratio",
-                      "shift_coefficient_per_n_rad")
+        require(
+            self.ratio_max > self.ratio_min,
+            "ratio_max",
+            f"must be above ratio_min ({self.ratio_min:g}): the range is upside down",
+        )
+        require_table(self.shift_ratio, self.shift_coefficient_per_n_rad, "shift_ratio", "shift_coefficient_per_n_rad")
         object.__setattr__(self, "b", Table(self.shift_ratio, self.shift_coefficient_per_n_rad))
 
 
-def desired_ratio(p: CvtParams, w_desired_rad_s: float, v_mps: float, tyre_radius_m: float,
-                  final_drive_ratio: float) -> float:
+def desired_ratio(
+    p: CvtParams, w_desired_rad_s: float, v_mps: float, tyre_radius_m: float, final_drive_ratio: float
+) -> float:
     """i_d = R_t w_d / (N V) of eq. (11), within the ratio range (the low end at standstill)."""
     if v_mps * p.ratio_max * final_drive_ratio <= tyre_radius_m * w_desired_rad_s:
         return p.ratio_max

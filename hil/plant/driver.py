@@ -31,8 +31,9 @@ class Pedals(NamedTuple):
     brake_force_n: float
 
 
-def step(p: DriverParams, s: DriverState, v_target_preview_mps: float, a_target_mps2: float, v_mps: float,
-         dt_s: float) -> tuple[DriverState, Pedals]:
+def step(
+    p: DriverParams, s: DriverState, v_target_preview_mps: float, a_target_mps2: float, v_mps: float, dt_s: float
+) -> tuple[DriverState, Pedals]:
     """One controller update. Positive effort is accelerator, negative effort brake pedal force.
 
     Anti-windup by conditional integration: the integral stops growing while the effort is saturated
@@ -44,8 +45,9 @@ def step(p: DriverParams, s: DriverState, v_target_preview_mps: float, a_target_
     if v_target_preview_mps <= 0.0 and v_mps < 0.5:
         return DriverState(0.0, v_mps, accel), Pedals(0.0, p.hold_brake_force_n)
     error = v_target_preview_mps - v_mps
-    unclamped = (p.kp_per_mps * error + p.ki_per_m * s.integral_m - p.kd_s_per_m * accel
-                 + p.feedforward_s2_per_m * a_target_mps2)
+    unclamped = (
+        p.kp_per_mps * error + p.ki_per_m * s.integral_m - p.kd_s_per_m * accel + p.feedforward_s2_per_m * a_target_mps2
+    )
     integral = s.integral_m
     if not ((unclamped >= 1.0 and error > 0.0) or (unclamped <= -1.0 and error < 0.0)):
         integral += error * dt_s

@@ -253,9 +253,7 @@ PAPER_SOURCE = (
 )
 
 
-def _knots_from_table(
-    table: Sequence[tuple[str, float, float]], t0_s: float = 0.0
-) -> tuple[list[float], list[float]]:
+def _knots_from_table(table: Sequence[tuple[str, float, float]], t0_s: float = 0.0) -> tuple[list[float], list[float]]:
     """Corner points (time [s], speed [km/h]) of a phase table; every phase starts where the last one ended."""
     times_s, speeds_kmh = [t0_s], [0.0]
     for _operation, duration_s, end_kmh in table:

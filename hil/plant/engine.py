@@ -33,14 +33,22 @@ class EngineParams:
     ool: Table = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        require_table(self.torque_curve_speed_rpm, self.torque_curve_nm,
-                      "torque_curve_speed_rpm", "torque_curve_nm")
-        require(self.max_speed_rpm > self.idle_speed_rpm, "max_speed_rpm",
-                f"must be above idle_speed_rpm ({self.idle_speed_rpm:g})")
-        require(self.idle_speed_rpm <= self.ool_min_speed_rpm < self.max_speed_rpm, "ool_min_speed_rpm",
-                "must lie between idle and max speed")
-        require(self.ool_min_speed_rpm < self.ool_max_speed_rpm < self.max_speed_rpm, "ool_max_speed_rpm",
-                "must lie between ool_min_speed_rpm and max_speed_rpm (the rev limiter cuts fuel there)")
+        require_table(self.torque_curve_speed_rpm, self.torque_curve_nm, "torque_curve_speed_rpm", "torque_curve_nm")
+        require(
+            self.max_speed_rpm > self.idle_speed_rpm,
+            "max_speed_rpm",
+            f"must be above idle_speed_rpm ({self.idle_speed_rpm:g})",
+        )
+        require(
+            self.idle_speed_rpm <= self.ool_min_speed_rpm < self.max_speed_rpm,
+            "ool_min_speed_rpm",
+            "must lie between idle and max speed",
+        )
+        require(
+            self.ool_min_speed_rpm < self.ool_max_speed_rpm < self.max_speed_rpm,
+            "ool_max_speed_rpm",
+            "must lie between ool_min_speed_rpm and max_speed_rpm (the rev limiter cuts fuel there)",
+        )
         w = np.asarray(self.torque_curve_speed_rpm) * RPM
         object.__setattr__(self, "curve", Table(w, self.torque_curve_nm))
         object.__setattr__(self, "ool", _operating_line(self))
@@ -50,8 +58,11 @@ def _operating_line(p: EngineParams) -> Table:
     """Engine power -> desired speed w_d: the lowest speed (most efficient on a Willans line) at which
     the power needs at most ool_torque_fraction of full-load torque."""
     w = np.linspace(p.ool_min_speed_rpm * RPM, p.ool_max_speed_rpm * RPM, 2000)
-    p_avail = p.ool_torque_fraction * np.interp(w, np.asarray(p.torque_curve_speed_rpm) * RPM,
-                                                np.asarray(p.torque_curve_nm)) * w
+    p_avail = (
+        p.ool_torque_fraction
+        * np.interp(w, np.asarray(p.torque_curve_speed_rpm) * RPM, np.asarray(p.torque_curve_nm))
+        * w
+    )
     p_avail = np.maximum.accumulate(p_avail)  # a curve that dips must not send the speed back down
     powers = np.linspace(0.0, float(p_avail[-1]), 500)
     return Table(powers, np.interp(powers, p_avail, w))
@@ -79,12 +90,12 @@ def fuel_rate_g_s(p: EngineParams, torque_nm: float, w_rad_s: float, friction_nm
     return indicated_w / p.indicated_efficiency / (p.fuel_lhv_mj_kg * 1e3)
 
 
-def brake_torque_nm(p: EngineParams, requested_nm: float, w_rad_s: float, full_load_nm: float,
-                    friction_nm: float, fuelled: bool) -> float:
+def brake_torque_nm(
+    p: EngineParams, requested_nm: float, w_rad_s: float, full_load_nm: float, friction_nm: float, fuelled: bool
+) -> float:
     """Brake torque the engine gives at speed w: the request within full_load_nm = curve(w), or the
     friction drag friction_nm of fuel cut (closed throttle above idle). Fuel is also cut above the
     rev limit."""
     if not fuelled or w_rad_s >= p.max_speed_rpm * RPM:
         return -friction_nm
     return full_load_nm if requested_nm > full_load_nm else requested_nm
-

@@ -33,8 +33,11 @@ class StrategyParams:
     assist_soc_floor_pct: float = param("SOC at which motor assist has faded to nothing", ge=0, lt=100)
 
     def __post_init__(self) -> None:
-        require(self.assist_soc_floor_pct < self.target_soc_pct, "assist_soc_floor_pct",
-                f"must be below target_soc_pct ({self.target_soc_pct:g} %)")
+        require(
+            self.assist_soc_floor_pct < self.target_soc_pct,
+            "assist_soc_floor_pct",
+            f"must be below target_soc_pct ({self.target_soc_pct:g} %)",
+        )
 
 
 class Split(NamedTuple):
@@ -47,9 +50,17 @@ class Split(NamedTuple):
 COAST = Split(0.0, 0.0, 0.0, False)  # rule 5: accelerator released
 
 
-def split(p: StrategyParams, accelerator: float, system_power_max_w: float, w_rad_s: float, soc_pct: float,
-          engine_torque_max_nm: float, motor_torque_max_nm: float, discharge_limit_w: float,
-          charge_limit_w: float) -> Split:
+def split(
+    p: StrategyParams,
+    accelerator: float,
+    system_power_max_w: float,
+    w_rad_s: float,
+    soc_pct: float,
+    engine_torque_max_nm: float,
+    motor_torque_max_nm: float,
+    discharge_limit_w: float,
+    charge_limit_w: float,
+) -> Split:
     """Engine and motor torque for an accelerator opening at shaft speed w_rad_s (> 0)."""
     if accelerator <= 0.0:
         return COAST

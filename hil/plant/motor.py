@@ -44,8 +44,12 @@ def electrical_power_w(p: MotorParams, torque_nm: float, w_rad_s: float) -> floa
     if torque_nm == 0.0:
         return 0.0
     w = w_rad_s if w_rad_s > 0.0 else 0.0
-    loss = (p.copper_loss_w_per_nm2 * torque_nm * torque_nm + p.iron_loss_w_per_rad_s * w
-            + p.windage_loss_w_per_rad3_s3 * w * w * w + p.inverter_loss_w)
+    loss = (
+        p.copper_loss_w_per_nm2 * torque_nm * torque_nm
+        + p.iron_loss_w_per_rad_s * w
+        + p.windage_loss_w_per_rad3_s3 * w * w * w
+        + p.inverter_loss_w
+    )
     return torque_nm * w + loss
 
 

@@ -10,8 +10,13 @@ from hil.plant.stroke_simulator import StrokeSimulatorParams
 from hil.plant.stroke_simulator import volume_cm3 as simulator_volume_cm3
 from hil.plant.table import Table
 
-__all__ = ["pedal_force_from_travel_n", "travel_at_pressure_mm", "full_travel_mm", "travel_from_fraction_mm",
-           "simulator_end_stop_bar"]
+__all__ = [
+    "pedal_force_from_travel_n",
+    "travel_at_pressure_mm",
+    "full_travel_mm",
+    "travel_from_fraction_mm",
+    "simulator_end_stop_bar",
+]
 
 _POINTS = 2001  # grid samples per characteristic, on top of its known breakpoints
 
@@ -23,8 +28,11 @@ def simulator_end_stop_bar(p: StrokeSimulatorParams) -> float:
 
 def _simulator_bar(p: StrokeSimulatorParams, x_mm: float) -> float:
     """Pressure that holds the simulator's piston at x_mm (below the end stop)."""
-    spring = p.spring1_n_mm * x_mm if x_mm <= p.spring2_gap_mm else (
-        p.spring1_n_mm * p.spring2_gap_mm + (p.spring1_n_mm + p.spring2_n_mm) * (x_mm - p.spring2_gap_mm))
+    spring = (
+        p.spring1_n_mm * x_mm
+        if x_mm <= p.spring2_gap_mm
+        else (p.spring1_n_mm * p.spring2_gap_mm + (p.spring1_n_mm + p.spring2_n_mm) * (x_mm - p.spring2_gap_mm))
+    )
     return (p.preload_n + spring) / (0.1 * p.area_mm2)  # 1 bar = 0.1 N/mm^2
 
 
@@ -34,8 +42,9 @@ def travel_at_pressure_mm(params: PlantParams, pressure_bar: float, valve_active
     the pressure) and the front calipers, or the stroke simulator instead of the front calipers while
     the front valve isolates them (the simulator stands in for them; both are never filled at once)."""
     wb = params.wheel_brakes
-    front = (simulator_volume_cm3(params.stroke_simulator, pressure_bar) if valve_active
-             else wb.front_volume(pressure_bar))
+    front = (
+        simulator_volume_cm3(params.stroke_simulator, pressure_bar) if valve_active else wb.front_volume(pressure_bar)
+    )
     return pedal_travel_mm(params.master_cylinder, front + wb.rear_volume(pressure_bar * wb.rear_pressure_ratio))
 
 
@@ -63,9 +72,15 @@ def _travel_curve(params: PlantParams, valve_active: bool) -> tuple[np.ndarray, 
     # every breakpoint of the piecewise-linear volumes is on the grid, so np.interp reproduces them exactly
     kinks = [_table_grid(wb.rear_volume) / ratio]
     if valve_active:
-        kinks.append(np.array([_simulator_bar(sim, 0.0), _simulator_bar(sim, min(sim.spring2_gap_mm,
-                                                                                   sim.max_travel_mm)),
-                               simulator_end_stop_bar(sim)]))
+        kinks.append(
+            np.array(
+                [
+                    _simulator_bar(sim, 0.0),
+                    _simulator_bar(sim, min(sim.spring2_gap_mm, sim.max_travel_mm)),
+                    simulator_end_stop_bar(sim),
+                ]
+            )
+        )
     else:
         kinks.append(_table_grid(wb.front_volume))
     kinks_bar = np.concatenate(kinks)
@@ -83,8 +98,11 @@ def _force_curve(params: PlantParams, top_bar: float) -> tuple[np.ndarray, np.nd
     mc = params.master_cylinder
     assisted = mc.booster_runout_input_n * mc.booster_assist_ratio
     # the two kinks of the booster characteristic: ports close (return spring overcome) and run-out
-    closing_input = (mc.return_spring_n / mc.booster_assist_ratio if mc.return_spring_n <= assisted
-                     else mc.booster_runout_input_n + mc.return_spring_n - assisted)
+    closing_input = (
+        mc.return_spring_n / mc.booster_assist_ratio
+        if mc.return_spring_n <= assisted
+        else mc.booster_runout_input_n + mc.return_spring_n - assisted
+    )
     f_close, f_runout = closing_input / mc.pedal_ratio, mc.booster_runout_input_n / mc.pedal_ratio
     f_top = max(f_close, 1.0) * 2.0
     while static_pressure_bar(mc, f_top) < top_bar:  # pressure grows without bound: doubling ends
@@ -115,8 +133,10 @@ def pedal_force_from_travel_n(params: PlantParams, travel_mm: np.ndarray, valve_
         raise ValueError("pedal travel must be finite and >= 0 mm")
     curve_travel, curve_bar = _travel_curve(params, valve_active)
     if np.any(travel > curve_travel[-1]):
-        raise ValueError(f"pedal travel {float(travel.max()):.6g} mm is beyond the model's full travel "
-                         f"{curve_travel[-1]:.6g} mm (calipers and simulator full)")
+        raise ValueError(
+            f"pedal travel {float(travel.max()):.6g} mm is beyond the model's full travel "
+            f"{curve_travel[-1]:.6g} mm (calipers and simulator full)"
+        )
     force_bar, force_n = _force_curve(params, float(curve_bar[-1]))
     # the pedal at rest (travel at zero pressure) holds the force that just closes the ports
     curve_force = np.interp(curve_bar, force_bar, force_n)

@@ -142,15 +142,24 @@ _new_state = tuple.__new__  # builds a NamedTuple from a tuple without the keywo
 Derivatives = Callable[[float, float, float, MechInputs], tuple[float, float, float, float]]
 
 
-def reference_derivatives(p: PlantParams, v: float, ratio: float, soc: float,
-                          h: MechInputs) -> tuple[float, float, float, float]:
+def reference_derivatives(
+    p: PlantParams, v: float, ratio: float, soc: float, h: MechInputs
+) -> tuple[float, float, float, float]:
     """d/dt of (speed, ratio, SOC, distance) composed from the block modules: eqs. (6), (10), (9)."""
     v = v if v > 0.0 else 0.0
     gear = p.vehicle.final_drive_ratio / p.vehicle.tyre_radius_m
     w = ratio * gear * v if h.idle_rad_s is None else h.idle_rad_s
     di = cvt.ratio_rate_per_s(p.cvt, ratio, h.ratio_desired, ratio * gear * v)
-    dv = vehicle.acceleration_mps2(p.vehicle, v, ratio, di, h.shaft_torque_nm, h.shaft_inertia_kg_m2,
-                                   h.brake_force_n * p.vehicle.tyre_radius_m, math.atan2(h.sin_grade, h.cos_grade))
+    dv = vehicle.acceleration_mps2(
+        p.vehicle,
+        v,
+        ratio,
+        di,
+        h.shaft_torque_nm,
+        h.shaft_inertia_kg_m2,
+        h.brake_force_n * p.vehicle.tyre_radius_m,
+        math.atan2(h.sin_grade, h.cos_grade),
+    )
     power = motor.electrical_power_w(p.motor, h.motor_torque_nm, w) + h.aux_w
     current = battery.current_a(h.ocv_v, h.r_ohm, power)
     return dv, di, battery.soc_rate_per_s(p.battery, h.ocv_v, current), v
@@ -174,8 +183,12 @@ def compiled_derivatives(p: PlantParams) -> Derivatives:
     r_min, r_max, k_f, f_lim = cp.ratio_min, cp.ratio_max, cp.thrust_gain_n, cp.thrust_limit_n
     b = cp.b
     b_x0, b_inv, b_ys, b_last = b.x0, b.inv_dx, b.ys, b.last  # Table.__call__, inlined below
-    kc, ki, kw, k0 = (mp.copper_loss_w_per_nm2, mp.iron_loss_w_per_rad_s, mp.windage_loss_w_per_rad3_s3,
-                      mp.inverter_loss_w)
+    kc, ki, kw, k0 = (
+        mp.copper_loss_w_per_nm2,
+        mp.iron_loss_w_per_rad_s,
+        mp.windage_loss_w_per_rad3_s3,
+        mp.inverter_loss_w,
+    )
     soc_scale = -1.0 / (3.6e6 * p.battery.capacity_kwh)
     sqrt = math.sqrt
 
@@ -219,8 +232,17 @@ def compiled_derivatives(p: PlantParams) -> Derivatives:
     return derivatives
 
 
-def rk4(f: Derivatives, v: float, ratio: float, soc: float, x: float, h: MechInputs, dt: float,
-        ratio_min: float, ratio_max: float) -> tuple[float, float, float, float]:
+def rk4(
+    f: Derivatives,
+    v: float,
+    ratio: float,
+    soc: float,
+    x: float,
+    h: MechInputs,
+    dt: float,
+    ratio_min: float,
+    ratio_max: float,
+) -> tuple[float, float, float, float]:
     """One classical RK4 step of f; speed is kept >= 0 (no reversing), the ratio within its stops."""
     half = 0.5 * dt
     a1, b1, c1, d1 = f(v, ratio, soc, h)
@@ -231,12 +253,25 @@ def rk4(f: Derivatives, v: float, ratio: float, soc: float, x: float, h: MechInp
     v1 = v + sixth * (a1 + 2.0 * (a2 + a3) + a4)
     ratio1 = ratio + sixth * (b1 + 2.0 * (b2 + b3) + b4)
     ratio1 = ratio_max if ratio1 > ratio_max else (ratio_min if ratio1 < ratio_min else ratio1)
-    return (v1 if v1 > 0.0 else 0.0, ratio1, soc + sixth * (c1 + 2.0 * (c2 + c3) + c4),
-            x + sixth * (d1 + 2.0 * (d2 + d3) + d4))
+    return (
+        v1 if v1 > 0.0 else 0.0,
+        ratio1,
+        soc + sixth * (c1 + 2.0 * (c2 + c3) + c4),
+        x + sixth * (d1 + 2.0 * (d2 + d3) + d4),
+    )
 
 
-def heun(f: Derivatives, v: float, ratio: float, soc: float, x: float, h: MechInputs, dt: float,
-         ratio_min: float, ratio_max: float) -> tuple[float, float, float, float]:
+def heun(
+    f: Derivatives,
+    v: float,
+    ratio: float,
+    soc: float,
+    x: float,
+    h: MechInputs,
+    dt: float,
+    ratio_min: float,
+    ratio_max: float,
+) -> tuple[float, float, float, float]:
     """One explicit trapezoidal (Heun, 2nd order) step of f, with the same limits as rk4.
 
     The fastest mechanical time constant (CVT shift, 0.1-0.3 s) spans 100+ steps of 1 ms, so the
@@ -252,8 +287,9 @@ def heun(f: Derivatives, v: float, ratio: float, soc: float, x: float, h: MechIn
     return v1 if v1 > 0.0 else 0.0, ratio1, soc + half * (c1 + c2), x + half * (d1 + d2)
 
 
-Integrator = Callable[[Derivatives, float, float, float, float, MechInputs, float, float, float],
-                      tuple[float, float, float, float]]
+Integrator = Callable[
+    [Derivatives, float, float, float, float, MechInputs, float, float, float], tuple[float, float, float, float]
+]
 INTEGRATORS: dict[str, Integrator] = {"heun": heun, "rk4": rk4}
 
 
@@ -294,24 +330,39 @@ class Plant:
         self._soc_min = bp.soc_min_pct / 100.0
         self._soc_max = bp.soc_max_pct / 100.0
         soc_cells = 2000
-        self._soc_rows = Rows(0.0, float(soc_cells), [
-            (bp.ocv(x), bp.r_dis(x), bp.r_chg(x), battery.charge_limit_w(bp, min(x, self._soc_max * 0.999999)),
-             battery.discharge_limit_w(bp, max(x, self._soc_min * 1.000001)))
-            for x in (float(g) for g in np.linspace(0.0, 1.0, soc_cells + 1))])
+        self._soc_rows = Rows(
+            0.0,
+            float(soc_cells),
+            [
+                (
+                    bp.ocv(x),
+                    bp.r_dis(x),
+                    bp.r_chg(x),
+                    battery.charge_limit_w(bp, min(x, self._soc_max * 0.999999)),
+                    battery.discharge_limit_w(bp, max(x, self._soc_min * 1.000001)),
+                )
+                for x in (float(g) for g in np.linspace(0.0, 1.0, soc_cells + 1))
+            ],
+        )
         self._integrator = INTEGRATORS[integrator] if isinstance(integrator, str) else integrator
         # shaft-speed tables: full-load curve, motor envelope (Fig. 2), friction; beyond the top: fuel cut
         w_top = max(p.engine.max_speed_rpm, p.motor.max_speed_rpm) * RPM
         w_cells = 2000
         # one grid index for the three (grid spacing under 0.5 rad/s: interpolation error < 1e-3 N m)
-        self._shaft_at = Rows(0.0, w_cells / w_top, [
-            (p.engine.curve(w), motor.available_torque_nm(p.motor, w), engine.friction_torque_nm(p.engine, w))
-            for w in (float(x) for x in np.linspace(0.0, w_top, w_cells + 1))]).at
+        self._shaft_at = Rows(
+            0.0,
+            w_cells / w_top,
+            [
+                (p.engine.curve(w), motor.available_torque_nm(p.motor, w), engine.friction_torque_nm(p.engine, w))
+                for w in (float(x) for x in np.linspace(0.0, w_top, w_cells + 1))
+            ],
+        ).at
         vp = p.vehicle
         self._m_g = vp.mass_kg * vp.gravity_m_s2
         self._crr_mg = self._m_g * vp.rolling_resistance_coefficient
         self._aero = 0.5 * vp.air_density_kg_m3 * vp.drag_coefficient * vp.frontal_area_m2
         self._cell_j_per_soc = 3.6e6 * p.battery.capacity_kwh
-        self._m_static = p.vehicle.mass_kg + p.vehicle.wheel_inertia_kg_m2 / p.vehicle.tyre_radius_m ** 2
+        self._m_static = p.vehicle.mass_kg + p.vehicle.wheel_inertia_kg_m2 / p.vehicle.tyre_radius_m**2
 
     def _battery_at(self, soc: float) -> tuple[float, float, float, float, float]:
         """OCV, discharge and charge resistance, charge and discharge limit at an SOC: one grid index for
@@ -319,15 +370,33 @@ class Plant:
         ocv, rd, rc, cl, dl = self._soc_rows.at(soc)
         return ocv, rd, rc, 0.0 if soc >= self._soc_max else cl, 0.0 if soc <= self._soc_min else dl
 
-    def initial_state(self, soc_pct: float, speed_mps: float = 0.0, ratio: float | None = None,
-                      accumulator_bar: float | None = None) -> PlantState:
+    def initial_state(
+        self, soc_pct: float, speed_mps: float = 0.0, ratio: float | None = None, accumulator_bar: float | None = None
+    ) -> PlantState:
         """At rest (or rolling at speed_mps), brakes released, the accumulator charged as configured."""
         p = self.params
         acc = p.accumulator.initial_bar if accumulator_bar is None else accumulator_bar
         fluid = fluid_cm3(p.accumulator, acc)
-        return PlantState(0.0, 0.0, speed_mps, p.cvt.ratio_max if ratio is None else ratio, soc_pct / 100.0,
-                          0.0, 0.0, 0.0, fluid, pressure_bar(p.accumulator, fluid),
-                          0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        return PlantState(
+            0.0,
+            0.0,
+            speed_mps,
+            p.cvt.ratio_max if ratio is None else ratio,
+            soc_pct / 100.0,
+            0.0,
+            0.0,
+            0.0,
+            fluid,
+            pressure_bar(p.accumulator, fluid),
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        )
 
     # -- one plant step ----------------------------------------------------------------------------
 
@@ -336,8 +405,26 @@ class Plant:
         p = self.params
         dt = self.dt_s
         # locals instead of NamedTuple attribute look-ups: this runs 1000 times a simulated second
-        (t_s, x0, v, ratio, soc, mc0, front0, rear0, fluid0, acc0, fuel0, traction0, pt_braking0,
-         friction0, regen0, cell0, terminal0, loss0) = s[:18]
+        (
+            t_s,
+            x0,
+            v,
+            ratio,
+            soc,
+            mc0,
+            front0,
+            rear0,
+            fluid0,
+            acc0,
+            fuel0,
+            traction0,
+            pt_braking0,
+            friction0,
+            regen0,
+            cell0,
+            terminal0,
+            loss0,
+        ) = s[:18]
         accelerator, brake_force, override, regen_request, valve_active, front_command, pump_on, grade = u
 
         # brake hydraulics: master cylinder, rear line, front via isolation valve or reducing valve
@@ -383,10 +470,21 @@ class Plant:
         ocv, r_dis, r_chg, chg_lim, dis_lim = self._battery_at(soc)
         t_e_max, m_avail, t_fric = self._shaft_at(w)
         pe = p.engine
-        plan = COAST if accelerator <= 0.0 else split(p.strategy, accelerator, self._system_power_w, w,
-                                                      soc * 100.0, t_e_max, m_avail, dis_lim, chg_lim)
-        t_e = engine.brake_torque_nm(pe, plan.engine_torque_request_nm, w, t_e_max, t_fric,
-                                     plan.fuelled or not locked or w <= 1.05 * self._w_idle)
+        plan = (
+            COAST
+            if accelerator <= 0.0
+            else split(
+                p.strategy, accelerator, self._system_power_w, w, soc * 100.0, t_e_max, m_avail, dis_lim, chg_lim
+            )
+        )
+        t_e = engine.brake_torque_nm(
+            pe,
+            plan.engine_torque_request_nm,
+            w,
+            t_e_max,
+            t_fric,
+            plan.fuelled or not locked or w <= 1.05 * self._w_idle,
+        )
         regen_avail = 0.0
         if locked:
             batt_nm = chg_lim / w
@@ -412,10 +510,22 @@ class Plant:
         brake_nm = t_front + t_rear
         sin_g, cos_g = (0.0, 1.0) if grade == 0.0 else (math.sin(grade), math.cos(grade))
         # a plain tuple in MechInputs order: the derivative unpacks it (a NamedTuple costs 0.5 us more)
-        h: MechInputs = (t_shaft, j_shaft, t_m, None if locked else self._w_idle, brake_nm / vp.tyre_radius_m, i_d, sin_g,
-             cos_g, ocv, r, aux)  # type: ignore[assignment]
-        v1, ratio1, soc1, x1 = self._integrator(self.derivatives, v, ratio, soc, x0, h, dt,
-                                                p.cvt.ratio_min, p.cvt.ratio_max)
+        h: MechInputs = (
+            t_shaft,
+            j_shaft,
+            t_m,
+            None if locked else self._w_idle,
+            brake_nm / vp.tyre_radius_m,
+            i_d,
+            sin_g,
+            cos_g,
+            ocv,
+            r,
+            aux,
+        )  # type: ignore[assignment]
+        v1, ratio1, soc1, x1 = self._integrator(
+            self.derivatives, v, ratio, soc, x0, h, dt, p.cvt.ratio_min, p.cvt.ratio_max
+        )
 
         # bookkeeping: forces held over the step times the distance it covered
         dx = x1 - x0
@@ -427,16 +537,47 @@ class Plant:
         wheel_n = self._m_static * accel + road + friction_n
         current = battery.current_a(ocv, r, terminal)
         fuel_rate = engine.fuel_rate_g_s(pe, t_e, w, t_fric)
-        return _new_state(PlantState, (
-            t_s + dt, x1, v1, ratio1, soc1, p_mc, p_front, p_rear, fluid, p_acc,
-            fuel0 + fuel_rate * dt,
-            traction0 + (wheel_n * dx if wheel_n > 0.0 else 0.0),
-            pt_braking0 - (wheel_n * dx if wheel_n < 0.0 else 0.0),
-            friction0 + friction_n * dx,
-            regen0 - (m_power * dt if regen > 0.0 and m_power < 0.0 else 0.0),
-            cell0 + (soc - soc1) * self._cell_j_per_soc,
-            terminal0 + terminal * dt,
-            loss0 + current * current * r * dt,
-            w, t_e, t_m, regen, regen_avail, m_power, current, ocv, r, terminal, chg_lim, dis_lim, i_d,
-            fuel_rate, t_front, t_rear, wheel_n, road, accel, valve_active, locked,
-        ))
+        return _new_state(
+            PlantState,
+            (
+                t_s + dt,
+                x1,
+                v1,
+                ratio1,
+                soc1,
+                p_mc,
+                p_front,
+                p_rear,
+                fluid,
+                p_acc,
+                fuel0 + fuel_rate * dt,
+                traction0 + (wheel_n * dx if wheel_n > 0.0 else 0.0),
+                pt_braking0 - (wheel_n * dx if wheel_n < 0.0 else 0.0),
+                friction0 + friction_n * dx,
+                regen0 - (m_power * dt if regen > 0.0 and m_power < 0.0 else 0.0),
+                cell0 + (soc - soc1) * self._cell_j_per_soc,
+                terminal0 + terminal * dt,
+                loss0 + current * current * r * dt,
+                w,
+                t_e,
+                t_m,
+                regen,
+                regen_avail,
+                m_power,
+                current,
+                ocv,
+                r,
+                terminal,
+                chg_lim,
+                dis_lim,
+                i_d,
+                fuel_rate,
+                t_front,
+                t_rear,
+                wheel_n,
+                road,
+                accel,
+                valve_active,
+                locked,
+            ),
+        )

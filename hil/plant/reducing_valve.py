@@ -13,8 +13,9 @@ class ReducingValveParams:
     rate_limit_bar_s: float = param("fastest rise or fall of the regulated pressure", gt=0)
 
 
-def regulated_pressure_bar(p_front_bar: float, command_bar: float, accumulator_bar: float,
-                           lag_alpha: float, max_step_bar: float) -> float:
+def regulated_pressure_bar(
+    p_front_bar: float, command_bar: float, accumulator_bar: float, lag_alpha: float, max_step_bar: float
+) -> float:
     """Front pressure after one step: the lag toward the command, clipped by the rate limit, never above
     the accumulator (a reducing valve only lowers its supply pressure).
 

@@ -19,7 +19,7 @@ class StrokeSimulatorParams:
 
     @property
     def area_mm2(self) -> float:
-        return math.pi * self.piston_diameter_mm ** 2 / 4.0
+        return math.pi * self.piston_diameter_mm**2 / 4.0
 
 
 def travel_mm(p: StrokeSimulatorParams, pressure_bar: float) -> float:

@@ -8,6 +8,7 @@ several sharing one grid (one index for all of them). Both hold the end values o
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -25,8 +26,12 @@ class Table:
     def __init__(self, xs: Sequence[float] | np.ndarray, ys: Sequence[float] | np.ndarray, points: int = 1001) -> None:
         xs = np.asarray(xs, dtype=float)
         grid = np.linspace(xs[0], xs[-1], points)
-        self._set(float(xs[0]), float(xs[-1]), (points - 1) / (float(xs[-1]) - float(xs[0])),
-                  np.interp(grid, xs, np.asarray(ys, dtype=float)).tolist())
+        self._set(
+            float(xs[0]),
+            float(xs[-1]),
+            (points - 1) / (float(xs[-1]) - float(xs[0])),
+            np.interp(grid, xs, np.asarray(ys, dtype=float)).tolist(),
+        )
 
     @classmethod
     def on_grid(cls, x0: float, inv_dx: float, values: Sequence[float]) -> Table:
@@ -75,15 +80,17 @@ class Rows:
         a = ", ".join(f"a{i}" for i in range(width))
         b = ", ".join(f"b{i}" for i in range(width))
         blend = ", ".join(f"a{i} + (b{i} - a{i}) * f" for i in range(width))
-        source = (f"def at(x):\n"
-                  f"    u = (x - x0) * inv_dx\n"
-                  f"    if u <= 0.0:\n        return rows[0]\n"
-                  f"    k = int(u)\n"
-                  f"    if k >= last:\n        return rows[last]\n"
-                  f"    f = u - k\n"
-                  f"    {a}, = rows[k]\n"
-                  f"    {b}, = rows[k + 1]\n"
-                  f"    return ({blend},)\n")
-        scope = {"x0": x0, "inv_dx": inv_dx, "rows": self.rows, "last": self.last}
+        source = (
+            f"def at(x):\n"
+            f"    u = (x - x0) * inv_dx\n"
+            f"    if u <= 0.0:\n        return rows[0]\n"
+            f"    k = int(u)\n"
+            f"    if k >= last:\n        return rows[last]\n"
+            f"    f = u - k\n"
+            f"    {a}, = rows[k]\n"
+            f"    {b}, = rows[k + 1]\n"
+            f"    return ({blend},)\n"
+        )
+        scope: dict[str, Any] = {"x0": x0, "inv_dx": inv_dx, "rows": self.rows, "last": self.last}
         exec(source, scope)  # our own generated source, from the width alone
         self.at: Callable[[float], tuple[float, ...]] = scope["at"]

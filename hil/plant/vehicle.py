@@ -14,7 +14,9 @@ class VehicleParams:
     frontal_area_m2: float = param("front projected area (Table 1)", gt=0)
     drag_coefficient: float = param("aerodynamic drag coefficient Cd (Table 1)", gt=0, lt=2)
     tyre_radius_m: float = param("tyre rolling radius R_t (Table 1)", gt=0.1, lt=1)
-    rolling_resistance_coefficient: float = param("rolling resistance f_r (chosen default, docs/model.md#vehicle)", ge=0, lt=0.1)
+    rolling_resistance_coefficient: float = param(
+        "rolling resistance f_r (chosen default, docs/model.md#vehicle)", ge=0, lt=0.1
+    )
     air_density_kg_m3: float = param("air density (chosen default, docs/model.md#vehicle)", gt=0, lt=2)
     gravity_m_s2: float = param("gravitational acceleration", gt=9, lt=10.5)
     wheel_inertia_kg_m2: float = param("rotating inertia of all four wheels and brake discs J_w", ge=0)
@@ -27,13 +29,23 @@ def road_load_n(p: VehicleParams, v_mps: float, grade_rad: float) -> float:
     """F_L of eq. (6): rolling (only while moving), aerodynamic and grade resistance, in N."""
     m_g = p.mass_kg * p.gravity_m_s2
     rolling = m_g * p.rolling_resistance_coefficient * math.cos(grade_rad) if v_mps > 0.0 else 0.0
-    return rolling + 0.5 * p.air_density_kg_m3 * p.drag_coefficient * p.frontal_area_m2 * v_mps * v_mps \
+    return (
+        rolling
+        + 0.5 * p.air_density_kg_m3 * p.drag_coefficient * p.frontal_area_m2 * v_mps * v_mps
         + m_g * math.sin(grade_rad)
+    )
 
 
-def acceleration_mps2(p: VehicleParams, v_mps: float, ratio: float, ratio_rate_per_s: float,
-                      shaft_torque_nm: float, shaft_inertia_kg_m2: float, brake_torque_nm: float,
-                      grade_rad: float) -> float:
+def acceleration_mps2(
+    p: VehicleParams,
+    v_mps: float,
+    ratio: float,
+    ratio_rate_per_s: float,
+    shaft_torque_nm: float,
+    shaft_inertia_kg_m2: float,
+    brake_torque_nm: float,
+    grade_rad: float,
+) -> float:
     """dv/dt of eq. (6) for a rigid drivetrain.
 
     shaft_torque_nm is T_e + T_m - T_LOSS as it enters the CVT (already net of the slip-clutch case:

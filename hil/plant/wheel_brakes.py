@@ -20,8 +20,7 @@ class WheelBrakeParams:
     front_line_lag_s: float = param("lag of front pressure behind the master cylinder (valve open)", gt=0)
     rear_line_lag_s: float = param("lag of rear pressure behind the master cylinder", gt=0)
     ideal_distribution: bool = param("scale rear pressure by axle load (off: evenly distributed, as the paper)")
-    front_static_load_fraction: float = param("front axle share of the static weight (ideal distribution)",
-                                              gt=0, lt=1)
+    front_static_load_fraction: float = param("front axle share of the static weight (ideal distribution)", gt=0, lt=1)
     front_volume: Table = field(init=False, repr=False, compare=False)
     rear_volume: Table = field(init=False, repr=False, compare=False)
 

@@ -14,8 +14,6 @@ P = ParamSpec("P")  # a device's step inputs (the last one is always dt_s, the d
 Out = TypeVar("Out")
 
 
-
-
 @dataclass(frozen=True)
 class Stuck:
     """The output freezes at the last value the device gave (the first one, if injected before any step)."""
@@ -37,8 +35,6 @@ class OpenCircuit:
 
 
 Fault = Stuck | Offset | OpenCircuit
-
-
 
 
 class RigDevice(ABC, Generic[P, Out]):
@@ -91,8 +87,10 @@ class RigDevice(ABC, Generic[P, Out]):
         instance and ValueError for an Offset on a device whose output is not a pressure."""
         if fault is not None and not isinstance(fault, (Stuck, Offset, OpenCircuit)):
             hint = f" (pass an instance: {fault.__name__}())" if fault in (Stuck, OpenCircuit) else ""
-            raise TypeError(f"{type(self).__name__}.inject: expected Stuck(), Offset(bar), OpenCircuit() or None,"
-                            f" got {fault!r}{hint}")
+            raise TypeError(
+                f"{type(self).__name__}.inject: expected Stuck(), Offset(bar), OpenCircuit() or None,"
+                f" got {fault!r}{hint}"
+            )
         if isinstance(fault, Offset) and not self.supports_offset:
             raise ValueError(f"{type(self).__name__}: Offset does not apply, its output is not a pressure")
         self._fault = fault

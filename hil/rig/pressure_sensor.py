@@ -16,19 +16,20 @@ class PressureSensorParams:
     range_max_bar: float = param(default=250.0, doc="pressure at the ADC's full-scale code")
     adc_bits: int = param(default=12, doc="ADC resolution", ge=1, le=24)
     lag_s: float = param(default=0.002, doc="first-order lag of the sensor element (0: none)", ge=0)
-    noise_std_bar: float = param(default=0.05, doc="standard deviation of the Gaussian noise ahead of the ADC",
-                                 ge=0)
+    noise_std_bar: float = param(default=0.05, doc="standard deviation of the Gaussian noise ahead of the ADC", ge=0)
 
     def __post_init__(self) -> None:
         check_fields(self)
-        require(self.range_max_bar > self.range_min_bar, "range_max_bar",
-                f"range_max_bar ({self.range_max_bar:g}) must be above range_min_bar ({self.range_min_bar:g})")
+        require(
+            self.range_max_bar > self.range_min_bar,
+            "range_max_bar",
+            f"range_max_bar ({self.range_max_bar:g}) must be above range_min_bar ({self.range_min_bar:g})",
+        )
 
     @property
     def resolution_bar(self) -> float:
         """Pressure per ADC code: the range over 2^bits - 1 steps."""
-        return (self.range_max_bar - self.range_min_bar) / (2 ** self.adc_bits - 1)
-
+        return (self.range_max_bar - self.range_min_bar) / (2**self.adc_bits - 1)
 
 
 class PressureSensor(RigDevice[[float, float], float]):

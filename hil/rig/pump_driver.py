@@ -11,17 +11,21 @@ from hil.rig.device import RigDevice
 
 @dataclass(frozen=True)
 class PumpDriverParams:
-    on_below_bar: float = param(default=100.0, ge=0,
-                                doc="pump starts when the accumulator reads below this (paper: 100 bar)")
-    off_above_bar: float = param(default=120.0, gt=0,
-                                 doc="pump stops when the accumulator reads above this (paper: 120 bar)")
+    on_below_bar: float = param(
+        default=100.0, ge=0, doc="pump starts when the accumulator reads below this (paper: 100 bar)"
+    )
+    off_above_bar: float = param(
+        default=120.0, gt=0, doc="pump stops when the accumulator reads above this (paper: 120 bar)"
+    )
 
     def __post_init__(self) -> None:
         check_fields(self)
-        require(self.on_below_bar < self.off_above_bar, "on_below_bar",
-                f"on_below_bar ({self.on_below_bar:g}) must be below off_above_bar ({self.off_above_bar:g}),"
-                " or the hysteresis band is empty")
-
+        require(
+            self.on_below_bar < self.off_above_bar,
+            "on_below_bar",
+            f"on_below_bar ({self.on_below_bar:g}) must be below off_above_bar ({self.off_above_bar:g}),"
+            " or the hysteresis band is empty",
+        )
 
 
 class PumpDriver(RigDevice[[float, float], bool]):

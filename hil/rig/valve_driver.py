@@ -19,7 +19,6 @@ class ReducingValveDriverParams:
         check_fields(self)
 
 
-
 class ValveCommand(NamedTuple):
     """What the driver gives the reducing valve: PlantInputs.front_valve_active, front_pressure_command_bar."""
 
@@ -48,8 +47,9 @@ class ReducingValveDriver(RigDevice[[float, bool, bool, float, float], ValveComm
     def fallbacks(self) -> int:
         return self._fallbacks
 
-    def _sample(self, request_bar: float, regulate: bool, bcu_healthy: bool, master_cylinder_bar: float,
-                dt_s: float) -> ValveCommand:
+    def _sample(
+        self, request_bar: float, regulate: bool, bcu_healthy: bool, master_cylinder_bar: float, dt_s: float
+    ) -> ValveCommand:
         if regulate and bcu_healthy and math.isfinite(request_bar):
             return ValveCommand(True, clip(request_bar, 0.0, self.params.max_command_bar))
         return ValveCommand(False, master_cylinder_bar)
@@ -60,12 +60,20 @@ class ReducingValveDriver(RigDevice[[float, bool, bool, float, float], ValveComm
             return out
         return ValveCommand(True, clip(out.pressure_bar + amount_bar, 0.0, self.params.max_command_bar))
 
-    def _open_circuit(self, request_bar: float, regulate: bool, bcu_healthy: bool, master_cylinder_bar: float,
-                      dt_s: float) -> ValveCommand:
+    def _open_circuit(
+        self, request_bar: float, regulate: bool, bcu_healthy: bool, master_cylinder_bar: float, dt_s: float
+    ) -> ValveCommand:
         return ValveCommand(False, master_cylinder_bar)  # undriven: the normally-open isolation valve opens
 
-    def _count(self, out: ValveCommand, request_bar: float, regulate: bool, bcu_healthy: bool,
-               master_cylinder_bar: float, dt_s: float) -> None:
+    def _count(
+        self,
+        out: ValveCommand,
+        request_bar: float,
+        regulate: bool,
+        bcu_healthy: bool,
+        master_cylinder_bar: float,
+        dt_s: float,
+    ) -> None:
         fallback = regulate and not out.active
         if fallback and not self._in_fallback:
             self._fallbacks += 1

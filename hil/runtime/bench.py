@@ -65,22 +65,35 @@ class BenchCore:
     update() the regen request, valve and pump each cycle. The loop decides when, and passes "now".
     """
 
-    def __init__(self, vehicle: VehicleConfig, bench: BenchConfig, port: CanPort, schedule: Schedule | None,
-                 soc_pct: float, grade_rad: float = 0.0, pedals: Pedals | None = None) -> None:
+    def __init__(
+        self,
+        vehicle: VehicleConfig,
+        bench: BenchConfig,
+        port: CanPort,
+        schedule: Schedule | None,
+        soc_pct: float,
+        grade_rad: float = 0.0,
+        pedals: Pedals | None = None,
+    ) -> None:
         self.vehicle = vehicle
         self.dt = 1.0 / bench.plant_rate_hz
         codec = port.codec
         self.can_period_s = codec.spec(CYCLE_MESSAGE).cycle_time_s
         steps = self.can_period_s * bench.plant_rate_hz
         if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
-            raise ConfigError(f"plant_rate_hz: {bench.plant_rate_hz:g} Hz does not divide the CAN cycle "
-                              f"({CYCLE_MESSAGE}'s GenMsgCycleTime in {codec.path.name}, "
-                              f"{self.can_period_s * 1e3:g} ms) into whole plant steps")
+            raise ConfigError(
+                f"plant_rate_hz: {bench.plant_rate_hz:g} Hz does not divide the CAN cycle "
+                f"({CYCLE_MESSAGE}'s GenMsgCycleTime in {codec.path.name}, "
+                f"{self.can_period_s * 1e3:g} ms) into whole plant steps"
+            )
         self.steps_per_cycle = int(round(steps))
         self._sends = SendSchedule((codec.spec(n) for n in SENDS), self.can_period_s)
         self._fields: dict[str, Callable[[PlantState], dict[str, Any]]] = {
-            "BENCH_Vehicle": self._vehicle_fields, "BENCH_Battery": self._battery_fields,
-            "BENCH_Hydraulics": self._hydraulics_fields, "BENCH_Sensor": self._sensor_fields}
+            "BENCH_Vehicle": self._vehicle_fields,
+            "BENCH_Battery": self._battery_fields,
+            "BENCH_Hydraulics": self._hydraulics_fields,
+            "BENCH_Sensor": self._sensor_fields,
+        }
         self._answer = port.signals["BCU_BrakeCmd"]
         self.plant = Plant(vehicle.plant, self.dt)
         self.state: PlantState = self.plant.initial_state(soc_pct)
@@ -90,8 +103,10 @@ class BenchCore:
         self.pedals = pedals
         self.driver_state = driver.DriverState()
         r = bench.rig
-        self.sensor = PressureSensor(PressureSensorParams(0.0, r.sensor_range_max_bar, r.sensor_adc_bits,
-                                                          r.sensor_lag_s, r.sensor_noise_bar), r.sensor_seed)
+        self.sensor = PressureSensor(
+            PressureSensorParams(0.0, r.sensor_range_max_bar, r.sensor_adc_bits, r.sensor_lag_s, r.sensor_noise_bar),
+            r.sensor_seed,
+        )
         self.valve = ReducingValveDriver()
         self.pump = PumpDriver(PumpDriverParams(r.pump_on_below_bar, r.pump_off_above_bar))
         self.reading = 0.0  # the sensor's last reading (bar; NaN: not available)
@@ -115,12 +130,25 @@ class BenchCore:
         accelerator, brake, override = u.accelerator, u.brake_pedal_force_n, u.master_cylinder_override_bar
         if self.schedule is not None and (self.pedals is None or self.pedals.accelerator is None):
             self.driver_state, (accelerator, brake) = driver.step(
-                dp, self.driver_state, self.schedule.preview(t, dp.preview_s),
-                self.schedule.accel_at(t + dp.preview_s), self.state.speed_mps, self.dt)
+                dp,
+                self.driver_state,
+                self.schedule.preview(t, dp.preview_s),
+                self.schedule.accel_at(t + dp.preview_s),
+                self.state.speed_mps,
+                self.dt,
+            )
         if self.pedals is not None:
             accelerator, brake, override = self._replay(self.k, accelerator, brake, override)
-        u = self.inputs = PlantInputs(accelerator, brake, override, u.regen_torque_request_nm, u.front_valve_active,
-                                      u.front_pressure_command_bar, u.pump_on, u.grade_rad)
+        u = self.inputs = PlantInputs(
+            accelerator,
+            brake,
+            override,
+            u.regen_torque_request_nm,
+            u.front_valve_active,
+            u.front_pressure_command_bar,
+            u.pump_on,
+            u.grade_rad,
+        )
         s = self.state = self.plant.step(self.state, u)
         self.reading = self.sensor.step(s.master_cylinder_bar, self.dt)
         self.k += 1
@@ -133,8 +161,9 @@ class BenchCore:
             if err > tr.max_kmh:
                 tr.max_kmh = err
 
-    def _replay(self, k: int, accelerator: float, brake: float,
-                override: float | None) -> tuple[float, float, float | None]:
+    def _replay(
+        self, k: int, accelerator: float, brake: float, override: float | None
+    ) -> tuple[float, float, float | None]:
         """The trace owns the brake; the accelerator too when it has one (else the driver's, or none)."""
         tr = self.pedals
         assert tr is not None
@@ -152,8 +181,9 @@ class BenchCore:
     def come_to_rest(self) -> None:
         """From now on the driver model brakes the car to a standstill and holds it there (a daemon idling
         after its scenario): no schedule ahead, no trace."""
-        self.schedule = Schedule.from_samples("rest", (0.0, 1.0), (0.0, 0.0), "the bench at rest",
-                                              where="BenchCore.come_to_rest")
+        self.schedule = Schedule.from_samples(
+            "rest", (0.0, 1.0), (0.0, 0.0), "the bench at rest", where="BenchCore.come_to_rest"
+        )
         self.pedals = None
         self.inputs = self.inputs._replace(master_cylinder_override_bar=None)
 
@@ -185,16 +215,25 @@ class BenchCore:
         return counter
 
     def _vehicle_fields(self, s: PlantState) -> dict[str, Any]:
-        return {"clutch_locked": s.clutch_locked, "speed_kmh": mps_to_kmh(s.speed_mps),
-                "motor_speed_rad_s": s.engine_speed_rad_s, "ratio": s.ratio}
+        return {
+            "clutch_locked": s.clutch_locked,
+            "speed_kmh": mps_to_kmh(s.speed_mps),
+            "motor_speed_rad_s": s.engine_speed_rad_s,
+            "ratio": s.ratio,
+        }
 
     def _battery_fields(self, s: PlantState) -> dict[str, Any]:
         return {"soc_pct": fraction_to_pct(s.soc), "charge_limit_w": s.charge_limit_w}
 
     def _hydraulics_fields(self, s: PlantState) -> dict[str, Any]:
         u = self.inputs
-        return {"pump_on": u.pump_on, "valve_active": u.front_valve_active, "accumulator_bar": s.accumulator_bar,
-                "front_bar": s.front_bar, "rear_bar": s.rear_bar}
+        return {
+            "pump_on": u.pump_on,
+            "valve_active": u.front_valve_active,
+            "accumulator_bar": s.accumulator_bar,
+            "front_bar": s.front_bar,
+            "rear_bar": s.rear_bar,
+        }
 
     def _sensor_fields(self, s: PlantState) -> dict[str, Any]:
         return {"master_cylinder_bar": self.reading}
@@ -232,8 +271,16 @@ class BenchCore:
         regen = cmd["regen_torque_nm"] if healthy and cmd is not None else 0.0
         pump_on = self.pump.step(s.accumulator_bar, period)
         u = self.inputs
-        self.inputs = PlantInputs(u.accelerator, u.brake_pedal_force_n, u.master_cylinder_override_bar, regen,
-                                  vc.active, vc.pressure_bar, pump_on, u.grade_rad)
+        self.inputs = PlantInputs(
+            u.accelerator,
+            u.brake_pedal_force_n,
+            u.master_cylinder_override_bar,
+            regen,
+            vc.active,
+            vc.pressure_bar,
+            pump_on,
+            u.grade_rad,
+        )
 
     def restart_cycles(self, clock_offset_s: float = 0.0) -> None:
         """The run starts: cycles count from 0 again (the 20 ms frames keep their phase whatever the

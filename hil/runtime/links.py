@@ -63,19 +63,26 @@ def geometry(cfg: VehicleConfig) -> BrakeGeometry:
     """The BCU's calibration: the brake and driveline numbers of the vehicle parameter set."""
     p = cfg.plant
     wb, m = p.wheel_brakes, p.motor
-    return BrakeGeometry(wb.front_cylinder_area_m2, wb.rear_cylinder_area_m2, wb.pad_friction_coefficient,
-                         wb.effective_radius_m, p.vehicle.final_drive_ratio, m.max_torque_nm,
-                         kw_to_w(m.max_power_kw), m.max_speed_rpm * RPM)
+    return BrakeGeometry(
+        wb.front_cylinder_area_m2,
+        wb.rear_cylinder_area_m2,
+        wb.pad_friction_coefficient,
+        wb.effective_radius_m,
+        p.vehicle.final_drive_ratio,
+        m.max_torque_nm,
+        kw_to_w(m.max_power_kw),
+        m.max_speed_rpm * RPM,
+    )
 
 
-def bench_port(bus_settings: BusSettings, codec: Codec, timeout_cycles: float,
-               tap: Callable | None = None) -> CanPort:
+def bench_port(bus_settings: BusSettings, codec: Codec, timeout_cycles: float, tap: Callable | None = None) -> CanPort:
     """The bench's side of the bus: the BCU's commands supervised, its status kept."""
     return CanPort(open_bus(bus_settings), codec, INPUTS, "BENCH", timeout_cycles, monitor=MONITORED, tap=tap)
 
 
-def bcu_node(bus_settings: BusSettings, codec: Codec, vehicle: VehicleConfig, algorithm: str,
-             timeout_cycles: float) -> BcuNode[CanPort]:
+def bcu_node(
+    bus_settings: BusSettings, codec: Codec, vehicle: VehicleConfig, algorithm: str, timeout_cycles: float
+) -> BcuNode[CanPort]:
     """Our BCU on a bus: its port (the bench's frames supervised) and the node, calibrated to `vehicle`."""
     port = CanPort(open_bus(bus_settings), codec, BCU_INPUTS, "BCU", timeout_cycles)
     return BcuNode(port, vehicle.regen, geometry(vehicle), algorithm)
@@ -98,8 +105,10 @@ def serve_realtime(node: BcuNode[CanPort], stop: threading.Event) -> None:
             port.receive(now)
             if silent and (port.frames_rx or now - ticker.start > NO_BENCH_WARNING_S):
                 if not port.frames_rx:
-                    node.log.warning("BCU: no frame from a bench in %.0f s (is it on the same interface and "
-                                     "channel?); waiting", NO_BENCH_WARNING_S)
+                    node.log.warning(
+                        "BCU: no frame from a bench in %.0f s (is it on the same interface and channel?); waiting",
+                        NO_BENCH_WARNING_S,
+                    )
                 silent = False
             cmd_task.update(node.command_fields(node.decide(now)))
             if node.stats.cycles % node.status_every == 0:
@@ -117,11 +126,24 @@ def serve_lockstep(node: BcuNode[CanPort], stop: threading.Event, wait_s: float 
             cycle += 1
 
 
-def bcu_argv(settings: BusSettings, vehicle_ref: str, algorithm: str, timeout_cycles: float,
-             lockstep: bool) -> list[str]:
+def bcu_argv(
+    settings: BusSettings, vehicle_ref: str, algorithm: str, timeout_cycles: float, lockstep: bool
+) -> list[str]:
     """The command line of `hil-bench bcu` on the bench's bus."""
-    cmd = [sys.executable, "-m", "hil.cli", "bcu", "--interface", settings.interface, "--algorithm", algorithm,
-           "--vehicle", vehicle_ref, "--timeout-cycles", str(timeout_cycles)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "hil.cli",
+        "bcu",
+        "--interface",
+        settings.interface,
+        "--algorithm",
+        algorithm,
+        "--vehicle",
+        vehicle_ref,
+        "--timeout-cycles",
+        str(timeout_cycles),
+    ]
     if settings.channel is not None:
         cmd += ["--channel", str(settings.channel)]
     if settings.bitrate is not None:
@@ -211,8 +233,11 @@ def _external(r: LinkRequest) -> BcuLink:
 
 
 LINKS: dict[str, Callable[[LinkRequest], BcuLink]] = {
-    "embedded-lockstep": _embedded_lockstep, "embedded-thread": _embedded_thread, "spawn": _spawned,
-    "external": _external}
+    "embedded-lockstep": _embedded_lockstep,
+    "embedded-thread": _embedded_thread,
+    "spawn": _spawned,
+    "external": _external,
+}
 
 
 def link_kind(mode: str, clock: str) -> str:

@@ -40,11 +40,20 @@ class Timing:
         def q(p: float) -> float:
             return round(late[min(len(late) - 1, int(p * (len(late) - 1) + 0.5))], 1) if late else 0.0
 
-        return {"clock": self.clock, "steps": self.steps, "can_cycles": self.cycles, "wall_s": round(self.wall_s, 3),
-                "real_time_factor": round(sim_s / self.wall_s, 2) if self.wall_s > 0 else 0.0,
-                "lateness_median_us": q(0.5), "lateness_p99_us": q(0.99), "lateness_p999_us": q(0.999),
-                "lateness_max_us": q(1.0), "overruns": self.overruns, "catchup_steps": self.catchup_steps,
-                "skipped_steps": self.skipped_steps}
+        return {
+            "clock": self.clock,
+            "steps": self.steps,
+            "can_cycles": self.cycles,
+            "wall_s": round(self.wall_s, 3),
+            "real_time_factor": round(sim_s / self.wall_s, 2) if self.wall_s > 0 else 0.0,
+            "lateness_median_us": q(0.5),
+            "lateness_p99_us": q(0.99),
+            "lateness_p999_us": q(0.999),
+            "lateness_max_us": q(1.0),
+            "overruns": self.overruns,
+            "catchup_steps": self.catchup_steps,
+            "skipped_steps": self.skipped_steps,
+        }
 
 
 MIN_SPEED, MAX_SPEED = 0.01, 100.0  # realtime clock scaling a run may ask for
@@ -61,8 +70,9 @@ class Ticker:
     With `stop`, the sleep is stop.wait(): a stop ends the wait at once.
     """
 
-    def __init__(self, period_s: float, spin_s: float = 0.0, max_catchup: int = 0,
-                 stop: threading.Event | None = None) -> None:
+    def __init__(
+        self, period_s: float, spin_s: float = 0.0, max_catchup: int = 0, stop: threading.Event | None = None
+    ) -> None:
         self.period_s = period_s
         self.spin_s = spin_s
         self.max_catchup = max_catchup
@@ -105,8 +115,14 @@ def _record(core: BenchCore, record: Recorder | None, every: int) -> None:
         record(core.record_row())
 
 
-def handshake(core: BenchCore, timeout_s: float, reply_s: float = 0.2, needed: int = 3,
-              peer: Peer | None = None, stop: threading.Event | None = None) -> None:
+def handshake(
+    core: BenchCore,
+    timeout_s: float,
+    reply_s: float = 0.2,
+    needed: int = 3,
+    peer: Peer | None = None,
+    stop: threading.Event | None = None,
+) -> None:
     """Lockstep start: at rest, send cycles until the BCU has answered `needed` in a row, so it is up,
     past its start-up supervision, and every run starts from the same state."""
     end = time.monotonic() + timeout_s
@@ -115,8 +131,10 @@ def handshake(core: BenchCore, timeout_s: float, reply_s: float = 0.2, needed: i
         if stop is not None and stop.is_set():
             return  # the run loop sees the stop too and runs no step
         if time.monotonic() > end:
-            raise BcuNoReply(f"no BCU answered the bench's frames within {timeout_s:g} s "
-                             "(is it running, on the same interface and channel?)")
+            raise BcuNoReply(
+                f"no BCU answered the bench's frames within {timeout_s:g} s "
+                "(is it running, on the same interface and channel?)"
+            )
         counter = core.write()
         if peer is not None:
             peer()
@@ -133,8 +151,9 @@ def wait_for_bcu(core: BenchCore, timeout_s: float, stop: threading.Event | None
     while not core.bcu_healthy:
         now = time.monotonic() - t0
         if now > timeout_s:
-            raise BcuNoReply(f"no valid BCU command within {timeout_s:g} s "
-                             "(is the BCU running, on the same interface and channel?)")
+            raise BcuNoReply(
+                f"no valid BCU command within {timeout_s:g} s (is the BCU running, on the same interface and channel?)"
+            )
         if stop is not None and stop.is_set():
             return
         core.write()
@@ -143,8 +162,15 @@ def wait_for_bcu(core: BenchCore, timeout_s: float, stop: threading.Event | None
     core.restart_cycles(time.monotonic() - t0)  # the run's clock starts now
 
 
-def run_lockstep(core: BenchCore, steps: int, reply_timeout_s: float, record: Recorder | None = None,
-                 record_every: int = 10, stop: threading.Event | None = None, peer: Peer | None = None) -> Timing:
+def run_lockstep(
+    core: BenchCore,
+    steps: int,
+    reply_timeout_s: float,
+    record: Recorder | None = None,
+    record_every: int = 10,
+    stop: threading.Event | None = None,
+    peer: Peer | None = None,
+) -> Timing:
     """As fast as possible; each CAN cycle waits for the BCU's answer to that cycle's sensor frame."""
     timing = Timing("lockstep")
     n = core.steps_per_cycle
@@ -155,8 +181,9 @@ def run_lockstep(core: BenchCore, steps: int, reply_timeout_s: float, record: Re
         if k % n == 0:
             now = core.t
             if not core.cycle(now, reply_timeout_s, peer):
-                raise BcuNoReply(f"the BCU did not answer CAN cycle {core.cycles - 1} (t = {now:.2f} s) "
-                                 f"within {reply_timeout_s:g} s")
+                raise BcuNoReply(
+                    f"the BCU did not answer CAN cycle {core.cycles - 1} (t = {now:.2f} s) within {reply_timeout_s:g} s"
+                )
             timing.cycles += 1
         core.step()
         timing.steps += 1
@@ -194,9 +221,16 @@ def prepare_realtime(cfg: RealtimeConfig) -> list[str]:
     return warnings
 
 
-def run_realtime(core: BenchCore, steps: int | None, cfg: RealtimeConfig, record: Recorder | None = None,
-                 record_every: int = 10, stop: threading.Event | None = None,
-                 on_second: Callable[[BenchCore], None] | None = None, speed: float = 1.0) -> Timing:
+def run_realtime(
+    core: BenchCore,
+    steps: int | None,
+    cfg: RealtimeConfig,
+    record: Recorder | None = None,
+    record_every: int = 10,
+    stop: threading.Event | None = None,
+    on_second: Callable[[BenchCore], None] | None = None,
+    speed: float = 1.0,
+) -> Timing:
     """Absolute monotonic deadlines, sleep then spin; the BCU's newest frames are applied each CAN cycle
     without waiting for them. steps None runs until stop is set. speed > 1 runs the simulated clock
     faster than the wall clock (a replay at --speed 2), < 1 slower; lateness is in wall time."""

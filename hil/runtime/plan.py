@@ -68,8 +68,10 @@ def plan(bench: BenchConfig, scenario: ScenarioConfig | None, scenario_dir: Path
     soc = scenario.soc_initial_pct if scenario and scenario.soc_initial_pct is not None else vehicle.soc_initial_pct
     bp = vehicle.plant.battery
     if not bp.soc_min_pct <= soc <= bp.soc_max_pct:
-        raise ConfigError(f"scenario {scenario.name if scenario else ''}: soc_initial_pct {soc:g} is outside the "
-                          f"usable range of {vehicle_path.name}'s battery ({bp.soc_min_pct:g}-{bp.soc_max_pct:g} %)")
+        raise ConfigError(
+            f"scenario {scenario.name if scenario else ''}: soc_initial_pct {soc:g} is outside the "
+            f"usable range of {vehicle_path.name}'s battery ({bp.soc_min_pct:g}-{bp.soc_max_pct:g} %)"
+        )
     steps = None
     if scenario is not None:
         if trace is not None:

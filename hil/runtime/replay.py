@@ -47,8 +47,9 @@ def load(cfg: ReplayConfig, base_dir: Path | None, params: PlantParams, dt_s: fl
     trace = load_trace(path, cfg.format, dbc, cfg.signal, cfg.start_s, cfg.end_s, cfg.max_gap_s)
     target = None
     if trace.target_speed_mps is not None:
-        target = Schedule.from_samples(path.stem, trace.t_s.tolist(), trace.target_speed_mps.tolist(),
-                                       f"replayed trace {path}", str(path))
+        target = Schedule.from_samples(
+            path.stem, trace.t_s.tolist(), trace.target_speed_mps.tolist(), f"replayed trace {path}", str(path)
+        )
     # the last sample holds for one sample period, as every other one does
     period = float(np.median(np.diff(trace.t_s))) if len(trace.t_s) > 1 else dt_s
     return Replay(pedals(trace, params, dt_s, cfg.resample), target, trace.duration_s + period)

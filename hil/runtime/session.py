@@ -25,8 +25,15 @@ log = logging.getLogger("hil.session")
 
 
 @contextmanager
-def bench_port(bench: BenchConfig, vehicle: VehicleConfig, vehicle_ref: str, algorithm: str, clock: str,
-               codec: Codec, tap: Callable | None) -> Iterator[tuple[CanPort, links.BcuLink, dict[str, Any]]]:
+def bench_port(
+    bench: BenchConfig,
+    vehicle: VehicleConfig,
+    vehicle_ref: str,
+    algorithm: str,
+    clock: str,
+    codec: Codec,
+    tap: Callable | None,
+) -> Iterator[tuple[CanPort, links.BcuLink, dict[str, Any]]]:
     """The bench's CAN port with a BCU on the other side; everything is shut down on the way out."""
     if bench.bcu.mode == "embedded":
         settings = links.embedded_settings()
@@ -50,10 +57,17 @@ def _log_from_here(port: CanPort, tap: Callable) -> None:
     port.frames_tx = port.frames_rx = 0
 
 
-def run(bench: BenchConfig, scenario: ScenarioConfig | None, out_dir: Path, scenario_dir: Path | None = None,
-        stop: threading.Event | None = None, then_idle: bool = False,
-        status: Callable[[BenchCore], None] | None = None, speed: float = 1.0,
-        unique_out: bool = False) -> dict[str, Any]:
+def run(
+    bench: BenchConfig,
+    scenario: ScenarioConfig | None,
+    out_dir: Path,
+    scenario_dir: Path | None = None,
+    stop: threading.Event | None = None,
+    then_idle: bool = False,
+    status: Callable[[BenchCore], None] | None = None,
+    speed: float = 1.0,
+    unique_out: bool = False,
+) -> dict[str, Any]:
     """One run: a scenario start to end, or (scenario None / then_idle) the bench at rest until stop.
     speed scales a realtime run's clock (2: twice as fast as real time; the plant's step stays).
 
@@ -66,39 +80,55 @@ def run(bench: BenchConfig, scenario: ScenarioConfig | None, out_dir: Path, scen
     vehicle_path, algorithm, soc, steps = p.vehicle_path, p.algorithm, p.soc_pct, p.steps
     codec = Codec()
     recorder = RunRecorder(out_dir, COLUMNS, bench.record.can_log, bench.record.queue_size, unique_out)
-    config: dict[str, Any] = {"bench": dataclasses.asdict(bench), "scenario": dataclasses.asdict(scenario) if scenario else None,
-              "vehicle": str(vehicle_path), "algorithm": algorithm, "dbc": str(codec.path)}
+    config: dict[str, Any] = {
+        "bench": dataclasses.asdict(bench),
+        "scenario": dataclasses.asdict(scenario) if scenario else None,
+        "vehicle": str(vehicle_path),
+        "algorithm": algorithm,
+        "dbc": str(codec.path),
+    }
     error = None
     timing = loop.Timing(bench.clock)
     idle_timing = None
     try:
         with bench_port(bench, p.vehicle, str(vehicle_path), algorithm, bench.clock, codec, recorder.can) as (
-                port, bcu, iface):
+            port,
+            bcu,
+            iface,
+        ):
             config["bus"] = iface
-            core = BenchCore(p.vehicle, bench, port, p.schedule, soc, p.grade_rad,
-                             p.trace.pedals if p.trace else None)
+            core = BenchCore(p.vehicle, bench, port, p.schedule, soc, p.grade_rad, p.trace.pedals if p.trace else None)
             try:
                 port.tap = None  # the CAN log starts with the run: no start-up frames at t = 0 in it
                 if bench.clock == "lockstep":
                     loop.handshake(core, bench.bcu.startup_timeout_s, peer=bcu.peer, stop=stop)
                     _log_from_here(port, recorder.can)
-                    timing = loop.run_lockstep(core, steps or 0, bench.bcu.reply_timeout_s, recorder.row,
-                                               bench.record.decimation, stop, bcu.peer)
+                    timing = loop.run_lockstep(
+                        core,
+                        steps or 0,
+                        bench.bcu.reply_timeout_s,
+                        recorder.row,
+                        bench.record.decimation,
+                        stop,
+                        bcu.peer,
+                    )
                 else:
                     config["realtime_warnings"] = loop.prepare_realtime(bench.realtime)
                     if scenario is not None:
                         loop.wait_for_bcu(core, bench.bcu.startup_timeout_s, stop)
                     _log_from_here(port, recorder.can)
-                    timing = loop.run_realtime(core, steps, bench.realtime, recorder.row,
-                                               bench.record.decimation, stop, status, speed)
+                    timing = loop.run_realtime(
+                        core, steps, bench.realtime, recorder.row, bench.record.decimation, stop, status, speed
+                    )
             except loop.BcuNoReply as e:
                 error = str(e)
             # the scenario's result is taken at its end; with then_idle the bench then stays at rest until stop
             summary = summarize(core, scenario, timing, port, soc, iface, error, steps)
             if then_idle and scenario is not None and error is None and not (stop is not None and stop.is_set()):
                 core.come_to_rest()
-                idle = loop.run_realtime(core, None, bench.realtime, recorder.row, bench.record.decimation, stop,
-                                         status, speed)
+                idle = loop.run_realtime(
+                    core, None, bench.realtime, recorder.row, bench.record.decimation, stop, status, speed
+                )
                 summary["idle_s"] = round(idle.steps * core.dt, 3)
                 idle_timing = idle.report(idle.steps * core.dt)
         try:

@@ -22,15 +22,27 @@ WH = 3600.0  # J per Wh
 
 def energy(s: PlantState) -> dict[str, float]:
     """Distance, energies at the wheels and into the battery, fuel and SOC of a run that ended in `s`."""
-    return {"distance_km": s.distance_m / 1e3, "traction_energy_wh": s.traction_j / WH,
-            "braking_energy_wh": (s.friction_braking_j + s.powertrain_braking_j) / WH,
-            "regen_energy_wh": s.regen_battery_j / WH, "friction_energy_wh": s.friction_braking_j / WH,
-            "fuel_g": s.fuel_g, "soc_end": fraction_to_pct(s.soc)}
+    return {
+        "distance_km": s.distance_m / 1e3,
+        "traction_energy_wh": s.traction_j / WH,
+        "braking_energy_wh": (s.friction_braking_j + s.powertrain_braking_j) / WH,
+        "regen_energy_wh": s.regen_battery_j / WH,
+        "friction_energy_wh": s.friction_braking_j / WH,
+        "fuel_g": s.fuel_g,
+        "soc_end": fraction_to_pct(s.soc),
+    }
 
 
-def summarize(core: BenchCore, scenario: ScenarioConfig | None, timing: Timing, port: CanPort,
-              soc_start: float, interface: Mapping[str, Any], error: str | None,
-              planned_steps: int | None = None) -> dict[str, Any]:
+def summarize(
+    core: BenchCore,
+    scenario: ScenarioConfig | None,
+    timing: Timing,
+    port: CanPort,
+    soc_start: float,
+    interface: Mapping[str, Any],
+    error: str | None,
+    planned_steps: int | None = None,
+) -> dict[str, Any]:
     """summary.json of a run, its verdict from the bench's own checks (criteria are judge()'s)."""
     report = timing.report(core.t)
     counts = port.supervisor.counts()
@@ -39,8 +51,9 @@ def summarize(core: BenchCore, scenario: ScenarioConfig | None, timing: Timing, 
         checks.append(error)
     interrupted = planned_steps is not None and timing.steps < planned_steps and not error
     if interrupted and planned_steps is not None:
-        checks.append(f"stopped at t = {core.t:.2f} s of {planned_steps * core.dt:.2f} s: the scenario did not "
-                      "run to its end")
+        checks.append(
+            f"stopped at t = {core.t:.2f} s of {planned_steps * core.dt:.2f} s: the scenario did not run to its end"
+        )
     if counts["timeout"]:
         checks.append(f"the BCU's commands timed out {counts['timeout']} times (fail-safe: no regen)")
     e2e = port.e2e_errors + counts["counter"] + counts["invalid"]
@@ -50,18 +63,33 @@ def summarize(core: BenchCore, scenario: ScenarioConfig | None, timing: Timing, 
         checks.append(f"speed error {core.tracking.max_kmh:.2f} km/h above {scenario.max_speed_error_kmh:g}")
     e = energy(core.state)
     return {
-        "scenario": scenario.name if scenario else None, "clock": timing.clock,
-        "interface": interface["interface"], "channel": interface["channel"],
-        "duration_s": round(core.t, 6), "distance_km": e["distance_km"],
-        "traction_energy_wh": e["traction_energy_wh"], "braking_energy_wh": e["braking_energy_wh"],
-        "regen_energy_wh": e["regen_energy_wh"], "friction_energy_wh": e["friction_energy_wh"],
-        "fuel_g": e["fuel_g"], "soc_start": soc_start, "soc_end": e["soc_end"],
-        "speed_error_rms_kmh": core.tracking.rms_kmh, "speed_error_max_kmh": core.tracking.max_kmh,
-        "lateness_p99_us": report["lateness_p99_us"], "overruns": report["overruns"],
+        "scenario": scenario.name if scenario else None,
+        "clock": timing.clock,
+        "interface": interface["interface"],
+        "channel": interface["channel"],
+        "duration_s": round(core.t, 6),
+        "distance_km": e["distance_km"],
+        "traction_energy_wh": e["traction_energy_wh"],
+        "braking_energy_wh": e["braking_energy_wh"],
+        "regen_energy_wh": e["regen_energy_wh"],
+        "friction_energy_wh": e["friction_energy_wh"],
+        "fuel_g": e["fuel_g"],
+        "soc_start": soc_start,
+        "soc_end": e["soc_end"],
+        "speed_error_rms_kmh": core.tracking.rms_kmh,
+        "speed_error_max_kmh": core.tracking.max_kmh,
+        "lateness_p99_us": report["lateness_p99_us"],
+        "overruns": report["overruns"],
         "real_time_factor": report["real_time_factor"],
-        "can_tx": port.frames_tx, "can_rx": port.frames_rx, "e2e_errors": e2e, "bcu_timeouts": counts["timeout"],
-        "valve_fallbacks": core.valve.fallbacks, "pump_starts": core.pump.starts,
-        "interrupted": interrupted, "verdict": "fail" if checks else "pass", "failed_checks": checks,
+        "can_tx": port.frames_tx,
+        "can_rx": port.frames_rx,
+        "e2e_errors": e2e,
+        "bcu_timeouts": counts["timeout"],
+        "valve_fallbacks": core.valve.fallbacks,
+        "pump_starts": core.pump.starts,
+        "interrupted": interrupted,
+        "verdict": "fail" if checks else "pass",
+        "failed_checks": checks,
     }
 
 
@@ -71,8 +99,12 @@ def scenario_rows(signals: dict[str, np.ndarray], duration_s: float, dt_s: float
     return {k: v[:end] for k, v in signals.items()}
 
 
-def judge(summary: dict[str, Any], criteria: tuple[Criterion, ...], signals: Mapping[str, np.ndarray],
-          others: Mapping[str, RunData] | None = None) -> tuple[Result, ...]:
+def judge(
+    summary: dict[str, Any],
+    criteria: tuple[Criterion, ...],
+    signals: Mapping[str, np.ndarray],
+    others: Mapping[str, RunData] | None = None,
+) -> tuple[Result, ...]:
     """A scenario's criteria on a finished run: every result into the summary, failures into its checks
     and verdict. Criteria that compare with another run are judged only with `others` (the session's
     earlier runs by scenario name, which the pytest plugin has); a summary judged before without them

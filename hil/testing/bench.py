@@ -49,6 +49,7 @@ class Options:
 @dataclass
 class Record:
     """A finished run: its directory, summary.json, signals.csv as numpy columns, and its verdict."""
+
     path: Path
     summary: dict[str, Any]
     signals: dict[str, np.ndarray]
@@ -125,8 +126,10 @@ class Transport:
                     reason = str(e)
             if reason is not None:
                 if os.environ.get("CI") == "true":
-                    raise BenchError(f"CI=true needs the cross-process bus (udp_multicast in a private network "
-                                     f"namespace), but: {reason}")
+                    raise BenchError(
+                        f"CI=true needs the cross-process bus (udp_multicast in a private network "
+                        f"namespace), but: {reason}"
+                    )
                 self.fallback_reason = reason
                 base, bus = "embedded", None
             else:
@@ -177,10 +180,15 @@ def scenario_copy(src: Path, dest_dir: Path, changes: Mapping[str, Any]) -> Path
 
 def _run_cli(cmd: list[str], timeout: float) -> tuple[int, str]:
     """Run in a process group of its own, so a timeout or Ctrl-C also ends the BCU it spawned."""
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
-        [str(Path(hil.__file__).resolve().parents[1]), *filter(None, [os.environ.get("PYTHONPATH")])])}
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
-                            start_new_session=True)
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join(
+            [str(Path(hil.__file__).resolve().parents[1]), *filter(None, [os.environ.get("PYTHONPATH")])]
+        ),
+    }
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, start_new_session=True
+    )
     try:
         out, _ = proc.communicate(timeout=timeout)
     except BaseException:
@@ -202,14 +210,30 @@ def free_dir(base: Path, name: str) -> Path:
     return out
 
 
-def run(transport: Transport, scenario_file: Path, scenario: ScenarioConfig, out: Path,
-        runs: dict[str, RunData], reference: bool = True) -> Record:
+def run(
+    transport: Transport,
+    scenario_file: Path,
+    scenario: ScenarioConfig,
+    out: Path,
+    runs: dict[str, RunData],
+    reference: bool = True,
+) -> Record:
     """One `hil-bench run`; compare criteria are judged against `runs` (this session's earlier runs by
     scenario name), and with `reference` this run is added to them (a run of a changed copy is not: it
     would stand in for the scenario it was made from)."""
     __tracebackhide__ = True  # for pytest: a BenchError shows its message, not these lines
-    cmd = [*transport.prefix(), sys.executable, "-m", "hil.cli", "run", str(scenario_file.resolve()),
-           "--config", str(transport.config()), "--out", str(out)]
+    cmd = [
+        *transport.prefix(),
+        sys.executable,
+        "-m",
+        "hil.cli",
+        "run",
+        str(scenario_file.resolve()),
+        "--config",
+        str(transport.config()),
+        "--out",
+        str(out),
+    ]
     try:
         code, output = _run_cli(cmd, RUN_TIMEOUT_S)
     except subprocess.TimeoutExpired:

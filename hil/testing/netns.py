@@ -22,9 +22,11 @@ def unavailable_reason() -> str | None:
 
 def create(name: str) -> None:
     """A namespace whose loopback is up and routes all multicast (224.0.0.0/4); removed again if a step fails."""
-    steps = (["ip", "netns", "add", name],
-             ["ip", "netns", "exec", name, "ip", "link", "set", "lo", "up"],
-             ["ip", "netns", "exec", name, "ip", "route", "add", "224.0.0.0/4", "dev", "lo"])
+    steps = (
+        ["ip", "netns", "add", name],
+        ["ip", "netns", "exec", name, "ip", "link", "set", "lo", "up"],
+        ["ip", "netns", "exec", name, "ip", "route", "add", "224.0.0.0/4", "dev", "lo"],
+    )
     for k, cmd in enumerate(steps):
         try:
             r = subprocess.run(cmd, capture_output=True, text=True, timeout=10)

@@ -31,8 +31,7 @@ WAIT_S = 3.0  # generous: these machines stall threads for 100 ms at times; beha
 SENSOR = {"MasterCylPressure": 8.0}
 VEHICLE = {"ClutchLocked": 1, "VehicleSpeed": 50.0, "MotorSpeed": 300.0 * 30 / math.pi, "CvtRatio": 1.0}
 BATTERY = {"BatterySoc": 60.0, "ChargePowerLimit": 30.0}
-HYDRAULICS = {"PumpOn": 0, "ValveActive": 1, "AccumulatorPressure": 110.0, "FrontPressure": 4.0,
-              "RearPressure": 8.0}
+HYDRAULICS = {"PumpOn": 0, "ValveActive": 1, "AccumulatorPressure": 110.0, "FrontPressure": 4.0, "RearPressure": 8.0}
 
 
 class Bench:
@@ -110,10 +109,12 @@ def test_realtime_bcu_commands_regen_per_fig4(realtime_pair, car10):
     assert cmd["RegenTorqueRequest"] == pytest.approx(want.regen_torque_nm, abs=0.05)  # DBC resolution
     assert cmd["FrontPressureRequest"] == pytest.approx(want.front_pressure_bar, abs=0.1)
     assert 3.0 < 8.0 - cmd["FrontPressureRequest"] < 5.0  # the paper's 3-5 bar regen equivalent
+
     # the BCU's status frame reports it active, algorithm I
     def active(_cmd):
         status = bench.port.latest.get("BCU_Status")
         return status is not None and status.values["Mode"] == 1
+
     assert bench.run_until(active)
     status = bench.port.latest["BCU_Status"].values
     assert status["Mode"] == 1 and status["Algorithm"] == 0 and status["RegenActive"] == 1
@@ -158,8 +159,9 @@ def test_bad_input_drives_failsafe_and_recovers(realtime_pair, kind):
 
 def test_lockstep_answers_each_cycle_with_its_counter(car10):
     channel = f"bcu-lock-{os.getpid()}-{next(_channels)}"
-    node = BcuNode(CanPort(open_bus(BusSettings("virtual", channel)), CODEC, INPUTS, "BCU"), car10.regen,
-                   geometry(car10), "II")
+    node = BcuNode(
+        CanPort(open_bus(BusSettings("virtual", channel)), CODEC, INPUTS, "BCU"), car10.regen, geometry(car10), "II"
+    )
     stop = threading.Event()
     thread = threading.Thread(target=serve_lockstep, args=(node, stop), daemon=True)
     thread.start()
@@ -183,8 +185,7 @@ def test_lockstep_answers_each_cycle_with_its_counter(car10):
 
 def test_unknown_interface_or_channel_exits_2():
     for args in (["--interface", "no_such_interface"], ["--interface", "socketcan", "--channel", "nocan9"]):
-        r = subprocess.run([sys.executable, "-m", "hil.cli", "bcu", *args], capture_output=True, text=True,
-                           timeout=60)
+        r = subprocess.run([sys.executable, "-m", "hil.cli", "bcu", *args], capture_output=True, text=True, timeout=60)
         assert r.returncode == 2, r.stderr
         assert "hil-bench bcu:" in r.stderr and args[1] in r.stderr
 
@@ -192,9 +193,24 @@ def test_unknown_interface_or_channel_exits_2():
 def test_bcu_subprocess_over_udp_multicast_in_a_namespace(netns, car10):
     """`hil-bench bcu` as its own process; this test is the bench, in the same private namespace."""
     group = "239.74.163.2"
-    proc = subprocess.Popen([*ns.exec_prefix(netns), sys.executable, "-m", "hil.cli", "bcu",
-                             "--interface", "udp_multicast", "--channel", group, "--algorithm", "I"],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(
+        [
+            *ns.exec_prefix(netns),
+            sys.executable,
+            "-m",
+            "hil.cli",
+            "bcu",
+            "--interface",
+            "udp_multicast",
+            "--channel",
+            group,
+            "--algorithm",
+            "I",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     bus = ns.call_inside(netns, lambda: open_bus(BusSettings("udp_multicast", group)))
     bench = Bench(bus)
     try:
@@ -217,8 +233,9 @@ def test_bench_side_supervision_falls_back_to_pass_through_when_the_bcu_goes_sil
     from hil.rig.valve_driver import ReducingValveDriver
 
     channel = f"bcu-silent-{os.getpid()}-{next(_channels)}"
-    node = BcuNode(CanPort(open_bus(BusSettings("virtual", channel)), CODEC, INPUTS, "BCU"), car10.regen,
-                   geometry(car10), "I")
+    node = BcuNode(
+        CanPort(open_bus(BusSettings("virtual", channel)), CODEC, INPUTS, "BCU"), car10.regen, geometry(car10), "I"
+    )
     bench = Bench(open_bus(BusSettings("virtual", channel)))
     bench.port = CanPort(bench.port.bus, CODEC, ("BCU_BrakeCmd",), "BENCH")
     valve = ReducingValveDriver()
@@ -226,8 +243,13 @@ def test_bench_side_supervision_falls_back_to_pass_through_when_the_bcu_goes_sil
     def valve_command():
         cmd = bench.command() or {"FrontPressureRequest": 0.0, "ValveMode": 0}
         bench.port.supervisor.poll(time.monotonic())
-        return valve.step(cmd["FrontPressureRequest"], cmd["ValveMode"] == 1, bench.port.supervisor.healthy,
-                          SENSOR["MasterCylPressure"], 0.01)
+        return valve.step(
+            cmd["FrontPressureRequest"],
+            cmd["ValveMode"] == 1,
+            bench.port.supervisor.healthy,
+            SENSOR["MasterCylPressure"],
+            0.01,
+        )
 
     def start():
         stop = threading.Event()

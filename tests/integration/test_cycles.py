@@ -25,9 +25,23 @@ def summaries(tmp_path_factory) -> dict[str, dict]:
 
     def run(name: str) -> dict:
         out = tmp / name
-        r = subprocess.run([sys.executable, "-m", "hil.cli", "run", str(ROOT / f"configs/scenarios/cycles/{name}.yaml"),
-                            "--config", str(ROOT / "configs/bench/embedded.yaml"), "--out", str(out)],
-                           capture_output=True, text=True, timeout=1800, cwd=ROOT)
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "hil.cli",
+                "run",
+                str(ROOT / f"configs/scenarios/cycles/{name}.yaml"),
+                "--config",
+                str(ROOT / "configs/bench/embedded.yaml"),
+                "--out",
+                str(out),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=1800,
+            cwd=ROOT,
+        )
         assert (out / "summary.json").exists(), r.stdout + r.stderr
         return json.loads((out / "summary.json").read_text())
 

@@ -26,10 +26,21 @@ INTERFACE = "udp_multicast" if netns.unavailable_reason() is None else "virtual"
 
 def scenario_yaml(name: str, criteria: str = "", **keys: object) -> str:
     """The paper schedule cut to 20 s (a few seconds a run), with the given criteria (YAML text)."""
-    base = {"name": name, "description": f"{name}: the paper schedule's first 20 s", "schedule": "paper",
-            "vehicle": None, "algorithm": None, "soc_initial_pct": None, "duration_s": 20, "grade_pct": 0.0,
-            "max_speed_error_kmh": 3.0, **keys}
-    return yaml.safe_dump(base, sort_keys=False) + ("criteria:\n" + textwrap.indent(textwrap.dedent(criteria), "  ") if criteria else "")
+    base = {
+        "name": name,
+        "description": f"{name}: the paper schedule's first 20 s",
+        "schedule": "paper",
+        "vehicle": None,
+        "algorithm": None,
+        "soc_initial_pct": None,
+        "duration_s": 20,
+        "grade_pct": 0.0,
+        "max_speed_error_kmh": 3.0,
+        **keys,
+    }
+    return yaml.safe_dump(base, sort_keys=False) + (
+        "criteria:\n" + textwrap.indent(textwrap.dedent(criteria), "  ") if criteria else ""
+    )
 
 
 PASSING = """\
@@ -56,11 +67,18 @@ def test_a_collected_scenario_that_passes(pytester: pytest.Pytester) -> None:
 
 
 def test_a_failed_criterion_is_named_with_its_value_and_bound_and_the_record_kept(pytester: pytest.Pytester) -> None:
-    pytester.makefile(".yaml", scenario_tight=scenario_yaml("tight", PASSING + """\
+    pytester.makefile(
+        ".yaml",
+        scenario_tight=scenario_yaml(
+            "tight",
+            PASSING
+            + """\
 - name: short_trip
   summary: distance_km
   max: 0.05
-"""))
+""",
+        ),
+    )
     result = pytester.runpytest(*PLUGIN)
     result.assert_outcomes(failed=1)
     out = result.stdout.str()
@@ -78,7 +96,8 @@ def test_the_bench_fixture_returns_signals_and_applies_scenario_changes(pytester
     pytester.mkdir("mine")
     (pytester.path / "mine" / "ramp.csv").write_text("time_s,speed_kmh\n0,0\n2,0\n10,40\n30,40\n")
     (pytester.path / "mine" / "ramp.yaml").write_text(scenario_yaml("ramp", schedule="ramp.csv", duration_s=30))
-    pytester.makepyfile(test_fixture=f"""
+    pytester.makepyfile(
+        test_fixture=f"""
         import numpy as np
         import pytest
 
@@ -102,7 +121,8 @@ def test_the_bench_fixture_returns_signals_and_applies_scenario_changes(pytester
         def test_fails_on_purpose(bench):
             r = bench.run("paper", duration_s=20, name="kept")
             assert r.summary["distance_km"] < 0.0
-    """)
+    """
+    )
     result = pytester.runpytest(*PLUGIN, "--hil-records", "recs")
     result.assert_outcomes(passed=2, failed=1)
     result.stdout.fnmatch_lines(["*- hil-bench records -*", "*recs/test_fixture.py_test_fails_on_purpose/kept"])
@@ -120,9 +140,23 @@ def test_xdist_workers_each_have_their_own_bus(pytester: pytest.Pytester, tmp_pa
     assert len(runs) == 2 and {s["scenario"] for s in runs} == {"left", "right"}
     # a single run of the same 20 s on the in-process bus: what each worker's BCU must have sent, no more
     single = tmp_path / "single"
-    subprocess.run([sys.executable, "-m", "hil.cli", "run", str(pytester.path / "scenario_left.yaml"), "--config",
-                    str(ROOT / "configs" / "bench" / "embedded.yaml"), "--out", str(single)], check=True,
-                   capture_output=True, cwd=ROOT, timeout=300)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hil.cli",
+            "run",
+            str(pytester.path / "scenario_left.yaml"),
+            "--config",
+            str(ROOT / "configs" / "bench" / "embedded.yaml"),
+            "--out",
+            str(single),
+        ],
+        check=True,
+        capture_output=True,
+        cwd=ROOT,
+        timeout=300,
+    )
     reference = json.loads((single / "summary.json").read_text())
     for s in runs:
         assert s["interface"] == INTERFACE and s["e2e_errors"] == 0 and s["bcu_timeouts"] == 0
@@ -131,13 +165,20 @@ def test_xdist_workers_each_have_their_own_bus(pytester: pytest.Pytester, tmp_pa
         assert runs[0]["channel"] != runs[1]["channel"]  # two workers, two multicast groups
     signals = {(p / "signals.csv").read_bytes() for p in (pytester.path / "recs").glob("*/*")}
     assert signals == {(single / "signals.csv").read_bytes()}  # lockstep: bit-identical on every bus
-    assert not [n for n in subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout.split()
-                if n.startswith("hilp-gw")]  # the workers' namespaces are gone
+    assert not [
+        n
+        for n in subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout.split()
+        if n.startswith("hilp-gw")
+    ]  # the workers' namespaces are gone
 
 
 def test_compare_criteria_run_after_the_run_they_name(pytester: pytest.Pytester) -> None:
     # alphabetically the variant comes first; the plugin runs its reference first
-    pytester.makefile(".yaml", scenario_a_variant=scenario_yaml("variant", """\
+    pytester.makefile(
+        ".yaml",
+        scenario_a_variant=scenario_yaml(
+            "variant",
+            """\
         - name: as_far
           summary: distance_km
           compare: {run: base, relation: ge, margin: -0.001}
@@ -147,7 +188,11 @@ def test_compare_criteria_run_after_the_run_they_name(pytester: pytest.Pytester)
         - name: vs_nothing
           summary: fuel_g
           compare: {run: nosuch, relation: le}
-        """, algorithm="II"), scenario_z_base=scenario_yaml("base"))
+        """,
+            algorithm="II",
+        ),
+        scenario_z_base=scenario_yaml("base"),
+    )
     result = pytester.runpytest(*PLUGIN, "-v")
     result.assert_outcomes(passed=1, failed=1, warnings=1)
     result.stdout.fnmatch_lines(["*scenario_z_base.yaml::base PASSED*", "*scenario_a_variant.yaml::variant FAILED*"])
@@ -159,26 +204,37 @@ def test_compare_criteria_run_after_the_run_they_name(pytester: pytest.Pytester)
 
 def test_a_run_of_a_changed_copy_is_no_reference_for_compare_criteria(pytester: pytest.Pytester) -> None:
     # paper_30kw_II once compared itself with a paper_30kw_I run under algorithm II that a test had made
-    pytester.makefile(".yaml", ref_base=scenario_yaml("base"), ref_variant=scenario_yaml("variant", """\
+    pytester.makefile(
+        ".yaml",
+        ref_base=scenario_yaml("base"),
+        ref_variant=scenario_yaml(
+            "variant",
+            """\
         - name: more_regen
           summary: regen_energy_wh
           compare: {run: base, relation: gt}
-        """, algorithm="II"))
-    pytester.makepyfile(test_changed="""
+        """,
+            algorithm="II",
+        ),
+    )
+    pytester.makepyfile(
+        test_changed="""
         def test_changed_then_compared(bench):
             assert bench.run("ref_base.yaml", algorithm="II").passed
             variant = bench.run("ref_variant.yaml")
             assert variant.not_evaluated and "needs run base" in variant.not_evaluated[0], variant.failures
             bench.run("ref_base.yaml")  # the scenario itself is the reference
             assert not bench.run("ref_variant.yaml").not_evaluated
-        """)
+        """
+    )
     result = pytester.runpytest(*PLUGIN)
     result.assert_outcomes(passed=1)
 
 
 @pytest.mark.parametrize("how", ["-p", "pytest_plugins"])
-def test_loaded_as_entry_point_and_by_name_it_registers_once(pytester: pytest.Pytester, how: str,
-                                                             monkeypatch: pytest.MonkeyPatch) -> None:
+def test_loaded_as_entry_point_and_by_name_it_registers_once(
+    pytester: pytest.Pytester, how: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
     # a distribution that declares the entry point the lead adds to pyproject.toml
     dist = pytester.mkdir("site") / "hil_bench_ep-0.dist-info"
     dist.mkdir()
@@ -198,7 +254,8 @@ def test_loaded_as_entry_point_and_by_name_it_registers_once(pytester: pytest.Py
 
 
 def test_without_namespaces_it_falls_back_with_a_warning_and_ci_makes_that_an_error(
-        pytester: pytest.Pytester, monkeypatch: pytest.MonkeyPatch) -> None:
+    pytester: pytest.Pytester, monkeypatch: pytest.MonkeyPatch
+) -> None:
     pytester.makeconftest("""
         import hil.testing.netns
         hil.testing.netns.unavailable_reason = lambda: "simulated: no root here"

@@ -18,8 +18,9 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def hil(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "hil.cli", *args], capture_output=True, text=True, timeout=600,
-                          cwd=ROOT)
+    return subprocess.run(
+        [sys.executable, "-m", "hil.cli", *args], capture_output=True, text=True, timeout=600, cwd=ROOT
+    )
 
 
 def bench_config(tmp_path: Path, can_log: str) -> Path:
@@ -69,8 +70,12 @@ def test_the_pressure_in_the_can_log_drives_the_master_cylinder_within_the_dbc_r
     again = replay(tmp_path, out / "can.blf", scenario, config)
     a, b = read_signal_arrays(out / "signals.csv"), read_signal_arrays(again / "signals.csv")
     assert len(a["t_s"]) == len(b["t_s"]) == 35_000
-    scale = cantools.database.load_file(str(ROOT / "dbc/hil_bench.dbc")).get_message_by_name(
-        "BENCH_Sensor").get_signal_by_name("MasterCylPressure").scale
+    scale = (
+        cantools.database.load_file(str(ROOT / "dbc/hil_bench.dbc"))
+        .get_message_by_name("BENCH_Sensor")
+        .get_signal_by_name("MasterCylPressure")
+        .scale
+    )
     cycles = np.arange(1, 3400)
     sent = a["sensor_bar"][cycles * 10 - 1]  # the reading after the cycle's first step, as the frame carried it
     for j in range(10):  # every step of the cycle holds it (zero-order hold)
@@ -98,8 +103,18 @@ def test_a_hand_written_pressure_csv_without_a_schedule_coasts_and_brakes(tmp_pa
     trace = tmp_path / "press.csv"
     trace.write_text("time_s,master_cylinder_kpa\n0,0\n0.5,2000\n2.5,2000\n3.0,0\n")
     out = tmp_path / "run"
-    r = hil("replay", str(trace), "--config", str(ROOT / "configs/bench/embedded.yaml"), "--clock", "lockstep",
-            "--max-gap", "3", "--out", str(out))
+    r = hil(
+        "replay",
+        str(trace),
+        "--config",
+        str(ROOT / "configs/bench/embedded.yaml"),
+        "--clock",
+        "lockstep",
+        "--max-gap",
+        "3",
+        "--out",
+        str(out),
+    )
     assert r.returncode == 0, r.stdout + r.stderr
     s = read_signal_arrays(out / "signals.csv")
     assert s["t_s"][-1] == pytest.approx(3.5)  # the last sample holds for one sample period (0.5 s)
@@ -112,11 +127,14 @@ def test_a_hand_written_pressure_csv_without_a_schedule_coasts_and_brakes(tmp_pa
     assert s["speed_kmh"].max() == 0.0 and s["accelerator"].max() == 0.0
 
 
-@pytest.mark.parametrize("text, expected", [
-    ("time_s,master_cylinder_bar\n0,1\n0.2,2\n0.1,3\n", "line 4"),
-    ("time_s,pressure_psi\n0,1\n", "pressure_psi"),
-    ("time_s,master_cylinder_bar\n0,1\n0.1,-2\n", "line 3"),
-])
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("time_s,master_cylinder_bar\n0,1\n0.2,2\n0.1,3\n", "line 4"),
+        ("time_s,pressure_psi\n0,1\n", "pressure_psi"),
+        ("time_s,master_cylinder_bar\n0,1\n0.1,-2\n", "line 3"),
+    ],
+)
 def test_bad_traces_exit_2_and_leave_no_record(tmp_path, text, expected):
     trace = tmp_path / "bad.csv"
     trace.write_text(text)
@@ -131,11 +149,22 @@ def test_a_realtime_replay_at_double_speed_runs_the_whole_trace(tmp_path):
     """--speed 2 halves the wall period of a step, never the plant's: the same steps, the same trace.
     (How closely the wall clock is kept is measured by scripts/bench_replay.py, not asserted here.)"""
     trace = tmp_path / "pedal.csv"
-    trace.write_text("time_s,pedal_force_n\n" + "".join(f"{k / 100:.2f},{100.0 if 50 <= k < 150 else 0.0}\n"
-                                                          for k in range(201)))
+    trace.write_text(
+        "time_s,pedal_force_n\n" + "".join(f"{k / 100:.2f},{100.0 if 50 <= k < 150 else 0.0}\n" for k in range(201))
+    )
     out = tmp_path / "run"
-    r = hil("replay", str(trace), "--config", str(ROOT / "configs/bench/embedded.yaml"), "--clock", "realtime",
-            "--speed", "2", "--out", str(out))
+    r = hil(
+        "replay",
+        str(trace),
+        "--config",
+        str(ROOT / "configs/bench/embedded.yaml"),
+        "--clock",
+        "realtime",
+        "--speed",
+        "2",
+        "--out",
+        str(out),
+    )
     # 1: on a loaded machine the BCU thread can starve and its frozen counter is caught; not this test's point
     assert r.returncode in (0, 1), r.stdout + r.stderr
     timing = json.loads((out / "timing.json").read_text())

@@ -25,15 +25,21 @@ _groups = itertools.count(10)
 
 def hil(*args: str, netns: str | None = None, timeout: float = 900) -> subprocess.CompletedProcess:
     prefix = ns.exec_prefix(netns) if netns else []
-    return subprocess.run([*prefix, sys.executable, "-m", "hil.cli", *args], capture_output=True, text=True,
-                          timeout=timeout, cwd=ROOT)
+    return subprocess.run(
+        [*prefix, sys.executable, "-m", "hil.cli", *args], capture_output=True, text=True, timeout=timeout, cwd=ROOT
+    )
 
 
 def stopped(*args: str, after_s: float, sig: int = signal.SIGTERM, alive: bool = True) -> tuple[int, str]:
     """`hil-bench ARGS` on the embedded bench, sent `sig` after_s seconds in; its exit code and output.
     alive: it must still be running when the signal is sent (a stop mid-run, not after its end)."""
-    proc = subprocess.Popen([sys.executable, "-m", "hil.cli", *args, "--config", str(BENCH / "embedded.yaml")],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hil.cli", *args, "--config", str(BENCH / "embedded.yaml")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        cwd=ROOT,
+    )
     time.sleep(after_s)
     if alive:
         assert proc.poll() is None, proc.communicate()[0]
@@ -135,9 +141,11 @@ def test_realtime_60_s_over_udp_multicast_reports_its_timing(netns, tmp_path):
     assert 0.0 < timing["lateness_median_us"] <= timing["lateness_p99_us"] <= timing["lateness_max_us"]
     assert s["lateness_p99_us"] == timing["lateness_p99_us"] and "overruns" in s
     assert s["can_rx"] > 0.5 * 6000  # the BCU's commands came in all along (6000 cycles in 60 s)
-    print(f"realtime 60 s over udp_multicast: lateness median {timing['lateness_median_us']} us, p99 "
-          f"{timing['lateness_p99_us']} us, max {timing['lateness_max_us']} us, overruns {timing['overruns']}, "
-          f"skipped steps {timing['skipped_steps']}")
+    print(
+        f"realtime 60 s over udp_multicast: lateness median {timing['lateness_median_us']} us, p99 "
+        f"{timing['lateness_p99_us']} us, max {timing['lateness_max_us']} us, overruns {timing['overruns']}, "
+        f"skipped steps {timing['skipped_steps']}"
+    )
 
 
 @pytest.mark.slow
@@ -146,9 +154,26 @@ def test_killing_the_bcu_mid_run_falls_back_to_pass_through(netns, tmp_path):
     # to the first stop's standstill (t = 53 s): braking enough to show pass-through, in 56 s of CI
     scenario = scenario_file(tmp_path, "paper", name="paper-kill", duration_s=56.0)
     out = tmp_path / "kill"
-    bench = subprocess.Popen([*ns.exec_prefix(netns), sys.executable, "-m", "hil.cli", "run", str(scenario),
-                              "--config", str(config), "--clock", "realtime", "--out", str(out)],
-                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+    bench = subprocess.Popen(
+        [
+            *ns.exec_prefix(netns),
+            sys.executable,
+            "-m",
+            "hil.cli",
+            "run",
+            str(scenario),
+            "--config",
+            str(config),
+            "--clock",
+            "realtime",
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        cwd=ROOT,
+    )
     time.sleep(15.0)  # the kill is before the first deceleration (t = 30 s on the schedule) whatever the
     # BCU's start-up took, so all braking after it is without the BCU
     pids = subprocess.run(["pgrep", "-f", f"hil.cli bcu.*{group}"], capture_output=True, text=True).stdout.split()
@@ -188,9 +213,16 @@ def test_sigterm_stops_the_daemon_with_the_record_complete(tmp_path):
 def test_a_daemon_idling_after_its_scenario_judges_the_scenario_alone(tmp_path):
     """--then idle: the car is brought to rest and held after a 3 s scenario (the paper schedule would
     drive off at 5 s); the criteria see the scenario's rows only, and its failure is the exit code."""
-    scenario = scenario_file(tmp_path, "paper", name="short", duration_s=3.0, criteria=[
-        {"name": "scenario_rows_only", "signal": "t_s", "stat": "last", "max": 3.0},
-        {"name": "soc_cannot_rise_to_99", "signal": "soc_pct", "stat": "last", "min": 99.0}])
+    scenario = scenario_file(
+        tmp_path,
+        "paper",
+        name="short",
+        duration_s=3.0,
+        criteria=[
+            {"name": "scenario_rows_only", "signal": "t_s", "stat": "last", "max": 3.0},
+            {"name": "soc_cannot_rise_to_99", "signal": "soc_pct", "stat": "last", "min": 99.0},
+        ],
+    )
     out = tmp_path / "idle"
     code, output = stopped("daemon", "--scenario", str(scenario), "--then", "idle", "--out", str(out), after_s=10.0)
     assert code == 1, output  # the scenario ran to its end and failed a criterion
@@ -225,8 +257,13 @@ def test_a_stop_at_any_moment_of_start_up_is_a_clean_stop(tmp_path, command, cod
 
 def test_a_scenario_name_is_looked_up_under_configs_whatever_the_working_directory_holds(tmp_path):
     (tmp_path / "paper").mkdir()  # a directory of that name here is not the scenario
-    r = subprocess.run([sys.executable, "-m", "hil.cli", "run", "paper", "--out", str(tmp_path / "run")],
-                       capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    r = subprocess.run(
+        [sys.executable, "-m", "hil.cli", "run", "paper", "--out", str(tmp_path / "run")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
     assert r.returncode == 0, r.stdout + r.stderr
     assert summary(tmp_path / "run")["scenario"] == "paper"
     assert f"run record: {tmp_path / 'run'}" in r.stdout and "setup_error" not in r.stdout

@@ -53,13 +53,20 @@ def test_socketcan_tier_passes():
         run = subprocess.run(pytest_cmd, cwd=ROOT, capture_output=True, text=True, timeout=GUEST_TIMEOUT_S, env=env)
     else:
         where = "in the QEMU guest"
-        setup = subprocess.run(["bash", str(VM), "setup"], cwd=ROOT, capture_output=True, text=True,
-                               timeout=SETUP_TIMEOUT_S)
+        setup = subprocess.run(
+            ["bash", str(VM), "setup"], cwd=ROOT, capture_output=True, text=True, timeout=SETUP_TIMEOUT_S
+        )
         if setup.returncode == EX_UNAVAILABLE:
             _tier_unavailable(f"no SocketCAN here and no VM for it: {setup.stderr.strip()}")
         assert setup.returncode == 0, f"scripts/vcan_vm.sh setup exited {setup.returncode}:\n{setup.stderr}"
-        run = subprocess.run(["bash", str(VM), "run", shlex.join(pytest_cmd)], cwd=ROOT, capture_output=True,
-                             text=True, timeout=GUEST_TIMEOUT_S + 120, env=env)
+        run = subprocess.run(
+            ["bash", str(VM), "run", shlex.join(pytest_cmd)],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=GUEST_TIMEOUT_S + 120,
+            env=env,
+        )
     print(f"--- stdout ({where}) ---\n{_tail(run.stdout)}\n--- stderr ---\n{_tail(run.stderr)}")  # shown on failure
     rc, counts = run.returncode, _summary(run.stdout)
     assert rc == 0, f"the SocketCAN tier exited {rc} {where} (its output is under 'Captured stdout call')"

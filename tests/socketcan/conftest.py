@@ -39,7 +39,8 @@ def pytest_ignore_collect(collection_path: Path, config: pytest.Config) -> bool 
     plain `pytest` run anywhere: the tier runner sets HIL_SOCKETCAN_TIER=1 for the one run it makes,
     so the tier runs once, natively or in the guest."""
     if HERE in collection_path.resolve().parents and (
-            os.environ.get("HIL_SOCKETCAN_TIER") != "1" or vcan_unavailable_reason()):
+        os.environ.get("HIL_SOCKETCAN_TIER") != "1" or vcan_unavailable_reason()
+    ):
         return True
     return None
 

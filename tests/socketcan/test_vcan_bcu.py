@@ -32,9 +32,23 @@ def bcu(tmp_path):
     """The BCU as a subprocess on vcan0, its output in a file (no pipe to fill up); killed if still alive."""
     log = tmp_path / "bcu.log"
     with log.open("w") as out:
-        proc = subprocess.Popen([sys.executable, "-m", "hil.cli", "bcu", "--interface", "socketcan",
-                                 "--channel", CHANNEL, "--algorithm", "I"],
-                                stdout=out, stderr=subprocess.STDOUT, text=True)
+        proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "hil.cli",
+                "bcu",
+                "--interface",
+                "socketcan",
+                "--channel",
+                CHANNEL,
+                "--algorithm",
+                "I",
+            ],
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
     yield proc, log
     if proc.poll() is None:
         proc.kill()
@@ -52,8 +66,7 @@ def _out(log: Path) -> str:
     return "BCU output:\n" + log.read_text(errors="replace")
 
 
-def _until_alive(bench: Bench, proc: subprocess.Popen, predicate, seconds: float, log: Path, what: str,
-                 **kw) -> None:
+def _until_alive(bench: Bench, proc: subprocess.Popen, predicate, seconds: float, log: Path, what: str, **kw) -> None:
     """bench.run_until in short slices, failing at once (with the BCU's output) if the BCU process exits."""
     end = time.monotonic() + seconds
     while time.monotonic() < end:
@@ -108,8 +121,12 @@ def test_bcu_process_over_vcan0_with_the_broadcast_manager(bcu, bench, car10):
         assert round(CODEC.spec(name).cycle_time_s * 1e6) in periods_us, f"{name}: can-bcm tx_ops {ops}"
 
     # ... and they arrive periodically: frames per 1 s of bus time (kernel timestamps), nominally 100
-    counter = can.Bus(interface="socketcan", channel=CHANNEL, ignore_config=True,
-                      can_filters=[{"can_id": BCU_CMD.frame_id, "can_mask": 0x7FF, "extended": False}])
+    counter = can.Bus(
+        interface="socketcan",
+        channel=CHANNEL,
+        ignore_config=True,
+        can_filters=[{"can_id": BCU_CMD.frame_id, "can_mask": 0x7FF, "extended": False}],
+    )
     try:
         stamps = _command_stamps(bench, counter, span_s=1.0, seconds=WAIT_S)
     finally:
@@ -120,8 +137,15 @@ def test_bcu_process_over_vcan0_with_the_broadcast_manager(bcu, bench, car10):
     assert 50 <= in_one_second <= 150, f"{in_one_second} BCU_BrakeCmd frames in 1 s of bus time"
 
     # the sensor frame stops: the BCU times it out and goes fail-safe, then recovers when it returns
-    _until_alive(bench, proc, failsafe, WAIT_S, log, "fail-safe after a BENCH_Sensor timeout",
-                 sensor_frames=_frames("timeout", bench.port))
+    _until_alive(
+        bench,
+        proc,
+        failsafe,
+        WAIT_S,
+        log,
+        "fail-safe after a BENCH_Sensor timeout",
+        sensor_frames=_frames("timeout", bench.port),
+    )
     _until_alive(bench, proc, regen_on, WAIT_S, log, "recovery once BENCH_Sensor is back")
 
     # SIGTERM: a clean stop

@@ -27,9 +27,25 @@ def scenario(tmp_path: Path, seconds: float | None) -> Path:
 
 def run(tmp_path: Path, seconds: float | None, clock: str) -> tuple[subprocess.CompletedProcess, dict, Path]:
     out = tmp_path / clock
-    r = subprocess.run([sys.executable, "-m", "hil.cli", "run", str(scenario(tmp_path, seconds)), "--config",
-                        str(ROOT / "configs/bench/vcan0.yaml"), "--clock", clock, "--out", str(out)],
-                       capture_output=True, text=True, cwd=ROOT, timeout=1500)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hil.cli",
+            "run",
+            str(scenario(tmp_path, seconds)),
+            "--config",
+            str(ROOT / "configs/bench/vcan0.yaml"),
+            "--clock",
+            clock,
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=1500,
+    )
     summary = json.loads((out / "summary.json").read_text()) if (out / "summary.json").exists() else {}
     return r, summary, out
 
@@ -51,5 +67,7 @@ def test_short_realtime_run_over_vcan0(tmp_path):
     assert s["clock"] == "realtime" and s["duration_s"] == pytest.approx(5.0)
     assert s["can_rx"] > 0 and s["dropped_records"] == 0
     timing = json.loads((out / "timing.json").read_text())
-    print(f"realtime over vcan0 in the guest: lateness p99 {timing['lateness_p99_us']} us, "
-          f"overruns {timing['overruns']}, skipped {timing['skipped_steps']}")
+    print(
+        f"realtime over vcan0 in the guest: lateness p99 {timing['lateness_p99_us']} us, "
+        f"overruns {timing['overruns']}, skipped {timing['skipped_steps']}"
+    )

@@ -54,29 +54,35 @@ def base() -> dict:
 @pytest.fixture
 def write_yaml(tmp_path):
     """Dump a (modified) mapping to a YAML file under tmp_path; returns its path."""
+
     def write(data: object, name: str = "bad.yaml") -> Path:
         path = tmp_path / name
         path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
         return path
+
     return write
 
 
 @pytest.fixture
 def write_text(tmp_path):
     """Write raw text to a file under tmp_path; returns its path."""
+
     def write(text: str, name: str = "bad.yaml") -> Path:
         path = tmp_path / name
         path.write_text(text, encoding="utf-8")
         return path
+
     return write
 
 
 @pytest.fixture
 def write_replaced(write_text):
     """The real 10 kW YAML text with one exact, unique substring replaced."""
+
     def write(old: str, new: str, name: str = "bad.yaml") -> Path:
         assert BASE_TEXT.count(old) == 1, f"{old!r} must occur exactly once in {BASE_YAML.name}"
         return write_text(BASE_TEXT.replace(old, new), name)
+
     return write
 
 
@@ -207,8 +213,11 @@ def test_bool_in_yaml_text_is_not_a_number(write_replaced):
         ("plant.vehicle.tyre_radius_m", 0.0, ("must be >", "got 0")),
         ("plant.battery.capacity_kwh", -1.5, ("must be > 0",)),
         ("plant.vehicle.final_drive_efficiency", 1.2, ("must be <= 1",)),
-        ("plant.battery.ocv_v", [252.0, 270.0, 278.0, 283.0, -286.0, 289.0, 292.0, 295.0, 299.0, 306.0, 320.0],
-         ("must be > 0",)),
+        (
+            "plant.battery.ocv_v",
+            [252.0, 270.0, 278.0, 283.0, -286.0, 289.0, 292.0, 295.0, 299.0, 306.0, 320.0],
+            ("must be > 0",),
+        ),
     ],
 )
 def test_out_of_bounds_value_is_named(base, write_yaml, key, value, words):
@@ -276,8 +285,8 @@ def test_table_length_mismatch(base, write_yaml):
 @pytest.mark.parametrize(
     ("table", "index", "value"),
     [
-        ("plant.engine.torque_curve_speed_rpm", 3, 1500),   # repeats the previous breakpoint
-        ("plant.engine.torque_curve_speed_rpm", 5, 2000),   # goes back down
+        ("plant.engine.torque_curve_speed_rpm", 3, 1500),  # repeats the previous breakpoint
+        ("plant.engine.torque_curve_speed_rpm", 5, 2000),  # goes back down
         ("plant.battery.soc_table_pct", 4, 25),
         ("plant.cvt.shift_ratio", 1, 0.4),
     ],
@@ -373,8 +382,11 @@ def test_scientific_notation_without_a_dot_is_a_number(tmp_path):
 
 def test_duplicate_key_is_an_error(tmp_path):
     path = tmp_path / "dup.yaml"
-    text = (CONFIG_DIR / "vehicle" / "yeo2002_10kw.yaml").read_text().replace(
-        "    mass_kg: 1380.0", "    mass_kg: 1380.0\n    mass_kg: 13800.0")
+    text = (
+        (CONFIG_DIR / "vehicle" / "yeo2002_10kw.yaml")
+        .read_text()
+        .replace("    mass_kg: 1380.0", "    mass_kg: 1380.0\n    mass_kg: 13800.0")
+    )
     path.write_text(text)
     with pytest.raises(ConfigError, match=r"dup\.yaml: not valid YAML at line \d+: duplicate key 'mass_kg'"):
         load_vehicle(path)
@@ -382,8 +394,9 @@ def test_duplicate_key_is_an_error(tmp_path):
 
 def test_huge_integer_is_a_config_error(tmp_path):
     path = tmp_path / "huge.yaml"
-    text = (CONFIG_DIR / "vehicle" / "yeo2002_10kw.yaml").read_text().replace(
-        "mass_kg: 1380.0", "mass_kg: 1" + "0" * 400)
+    text = (
+        (CONFIG_DIR / "vehicle" / "yeo2002_10kw.yaml").read_text().replace("mass_kg: 1380.0", "mass_kg: 1" + "0" * 400)
+    )
     path.write_text(text)
     with pytest.raises(ConfigError, match="plant.vehicle.mass_kg: is too large"):
         load_vehicle(path)

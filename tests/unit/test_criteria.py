@@ -11,23 +11,39 @@ import yaml
 from hil.criteria import CriteriaError, RunData, evaluate, parse_criteria, report, unit_of, verdict
 from hil.io.record.schema import COLUMNS
 
-SUMMARY_KEYS = ("duration_s", "distance_km", "regen_energy_wh", "soc_start", "soc_end", "speed_error_max_kmh",
-                "can_tx", "verdict")
+SUMMARY_KEYS = (
+    "duration_s",
+    "distance_km",
+    "regen_energy_wh",
+    "soc_start",
+    "soc_end",
+    "speed_error_max_kmh",
+    "can_tx",
+    "verdict",
+)
 WHERE = "paper.yaml"
 
 # 1000 samples over one 10 s period (endpoint excluded), so the sine's rms is exactly A/sqrt(2)
 T = np.arange(1000) * 0.01
 SIGNALS = {
     "t_s": T,
-    "speed_kmh": 2.0 * T,                                # a ramp: first 0, last 19.98, mean 9.99
-    "target_speed_kmh": 2.0 * T - 0.5,                   # speed minus target is 0.5 everywhere
+    "speed_kmh": 2.0 * T,  # a ramp: first 0, last 19.98, mean 9.99
+    "target_speed_kmh": 2.0 * T - 0.5,  # speed minus target is 0.5 everywhere
     "regen_torque_nm": 3.0 * np.sin(2 * np.pi * T / 10),  # max 3 at t = 2.5, min -3 at t = 7.5
     "valve_active": ((T >= 4.0) & (T < 6.0)).astype(float),  # on for 200 samples, 2 s
     "front_bar": np.full(T.size, 10.0),
     "rear_bar": 10.0 + T,
 }
-SUMMARY = {"duration_s": 10.0, "soc_start": 60.0, "soc_end": 61.2, "regen_energy_wh": 12.5, "can_tx": 4000,
-           "distance_km": 0.1, "speed_error_max_kmh": 0.8, "verdict": "pass"}
+SUMMARY = {
+    "duration_s": 10.0,
+    "soc_start": 60.0,
+    "soc_end": 61.2,
+    "regen_energy_wh": 12.5,
+    "can_tx": 4000,
+    "distance_km": 0.1,
+    "speed_error_max_kmh": 0.8,
+    "verdict": "pass",
+}
 
 
 def parse(*items: dict) -> tuple:
@@ -45,18 +61,21 @@ def measure(run_signals=SIGNALS, run_summary=SUMMARY, **item):
 # ---------------------------------------------------------------- statistics
 
 
-@pytest.mark.parametrize(("signal", "stat", "expected"), [
-    ("regen_torque_nm", "max", 3.0),
-    ("regen_torque_nm", "min", -3.0),
-    ("regen_torque_nm", "mean", 0.0),
-    ("regen_torque_nm", "rms", 3.0 / math.sqrt(2)),
-    ("regen_torque_nm", "absmax", 3.0),
-    ("speed_kmh", "first", 0.0),
-    ("speed_kmh", "last", 19.98),
-    ("speed_kmh", "change", 19.98),
-    ("speed_kmh", "mean", 9.99),
-    ("speed_kmh", "rms", math.sqrt(4 * np.mean(T ** 2))),
-])
+@pytest.mark.parametrize(
+    ("signal", "stat", "expected"),
+    [
+        ("regen_torque_nm", "max", 3.0),
+        ("regen_torque_nm", "min", -3.0),
+        ("regen_torque_nm", "mean", 0.0),
+        ("regen_torque_nm", "rms", 3.0 / math.sqrt(2)),
+        ("regen_torque_nm", "absmax", 3.0),
+        ("speed_kmh", "first", 0.0),
+        ("speed_kmh", "last", 19.98),
+        ("speed_kmh", "change", 19.98),
+        ("speed_kmh", "mean", 9.99),
+        ("speed_kmh", "rms", math.sqrt(4 * np.mean(T**2))),
+    ],
+)
 def test_each_stat_measures_the_known_value(signal, stat, expected):
     r = measure(signal=signal, stat=stat)
     assert r.passed is True
@@ -104,12 +123,15 @@ def test_window_is_inclusive_on_both_ends():
 def test_when_conditions_are_anded_with_each_comparison():
     cases = {("gt", 10.0): 10.02, ("ge", 10.0): 10.0}
     for (rel, x), first in cases.items():
-        assert measure(signal="speed_kmh", stat="first", when=[{"signal": "speed_kmh", rel: x}]).value == \
-            pytest.approx(first, abs=1e-12)
-    assert measure(signal="speed_kmh", stat="last", when=[{"signal": "speed_kmh", "lt": 4.0}]).value == \
-        pytest.approx(3.98, abs=1e-12)
-    assert measure(signal="speed_kmh", stat="last", when=[{"signal": "speed_kmh", "le": 4.0}]).value == \
-        pytest.approx(4.0, abs=1e-12)
+        assert measure(signal="speed_kmh", stat="first", when=[{"signal": "speed_kmh", rel: x}]).value == pytest.approx(
+            first, abs=1e-12
+        )
+    assert measure(signal="speed_kmh", stat="last", when=[{"signal": "speed_kmh", "lt": 4.0}]).value == pytest.approx(
+        3.98, abs=1e-12
+    )
+    assert measure(signal="speed_kmh", stat="last", when=[{"signal": "speed_kmh", "le": 4.0}]).value == pytest.approx(
+        4.0, abs=1e-12
+    )
     both = [{"signal": "regen_torque_nm", "gt": 1e-3}, {"signal": "speed_kmh", "ge": 6.0}]  # t in [3, 4.99]
     r = measure(signal="t_s", stat="change", when=both)
     assert r.value == pytest.approx(1.99, abs=1e-9)
@@ -164,8 +186,9 @@ def test_bounds_are_inclusive_and_can_fail():
 
 
 def test_message_names_the_criterion_the_value_with_units_and_the_bound():
-    (r,) = evaluate(parse({"name": "regen_half_max", "signal": "regen_torque_nm", "stat": "max", "max": 2.5}),
-                    SIGNALS, SUMMARY)
+    (r,) = evaluate(
+        parse({"name": "regen_half_max", "signal": "regen_torque_nm", "stat": "max", "max": 2.5}), SIGNALS, SUMMARY
+    )
     assert r.message == "regen_half_max: max regen_torque_nm = 3 N m, bound <= 2.5 N m: FAILED"
     assert (r.bound, r.unit, r.passed) == ("<= 2.5", "N m", False)
     r = measure(summary="regen_energy_wh", min=3, max=15)
@@ -176,8 +199,19 @@ def test_message_names_the_criterion_the_value_with_units_and_the_bound():
 
 
 def test_units_come_from_the_name_suffix():
-    assert [unit_of(n) for n in ("speed_kmh", "front_bar", "regen_torque_nm", "t_s", "soc_pct", "soc_end",
-                                 "pump_on", "battery_power_w")] == ["km/h", "bar", "N m", "s", "%", "", "", "W"]
+    assert [
+        unit_of(n)
+        for n in (
+            "speed_kmh",
+            "front_bar",
+            "regen_torque_nm",
+            "t_s",
+            "soc_pct",
+            "soc_end",
+            "pump_on",
+            "battery_power_w",
+        )
+    ] == ["km/h", "bar", "N m", "s", "%", "", "", "W"]
 
 
 # ---------------------------------------------------------------- comparing two runs
@@ -198,19 +232,33 @@ def test_compare_passes_and_fails_against_the_other_run():
 
 
 def test_compare_margin_and_signal_subject():
-    crit = parse({"name": "less_regen", "signal": "regen_torque_nm", "stat": "max",
-                  "compare": {"run": "II", "relation": "lt", "margin": -2.5}})
+    crit = parse(
+        {
+            "name": "less_regen",
+            "signal": "regen_torque_nm",
+            "stat": "max",
+            "compare": {"run": "II", "relation": "lt", "margin": -2.5},
+        }
+    )
     (r,) = evaluate(crit, SIGNALS, SUMMARY, {"II": _other(0)})  # 3 < 6 - 2.5
     assert r.passed is True and r.bound == "< II's 6 - 2.5"
     assert "bound < II's 6 - 2.5 N m: passed" in r.message
-    crit = parse({"name": "x", "signal": "regen_torque_nm", "stat": "max",
-                  "compare": {"run": "II", "relation": "le", "margin": -3.5}})
+    crit = parse(
+        {
+            "name": "x",
+            "signal": "regen_torque_nm",
+            "stat": "max",
+            "compare": {"run": "II", "relation": "le", "margin": -3.5},
+        }
+    )
     assert evaluate(crit, SIGNALS, SUMMARY, {"II": _other(0)})[0].passed is False  # 3 <= 2.5 is false
 
 
 def test_compare_without_the_other_run_is_not_evaluated_and_does_not_fail():
-    crit = parse({"name": "soc_higher", "summary": "soc_end", "compare": {"run": "paper_30kw_I", "relation": "gt"}},
-                 {"name": "bad", "summary": "soc_end", "max": 50})
+    crit = parse(
+        {"name": "soc_higher", "summary": "soc_end", "compare": {"run": "paper_30kw_I", "relation": "gt"}},
+        {"name": "bad", "summary": "soc_end", "max": 50},
+    )
     results = evaluate(crit, SIGNALS, SUMMARY, {"other": _other(0)})
     assert results[0].passed is None and results[0].value == pytest.approx(61.2)
     assert results[0].message.endswith("not evaluated, needs run paper_30kw_I")
@@ -223,11 +271,20 @@ def test_compare_fails_when_either_run_has_no_value():
     (r,) = evaluate(crit, SIGNALS, SUMMARY, {"r": RunData({}, {})})
     assert r.passed is False and "r: summary has no number" in r.message
     # an empty selection here fails even before the other run exists
-    crit = parse({"name": "y", "signal": "speed_kmh", "stat": "max", "window_s": [50, 60],
-                  "compare": {"run": "r", "relation": "gt"}})
+    crit = parse(
+        {
+            "name": "y",
+            "signal": "speed_kmh",
+            "stat": "max",
+            "window_s": [50, 60],
+            "compare": {"run": "r", "relation": "gt"},
+        }
+    )
     (r,) = evaluate(crit, SIGNALS, SUMMARY)
-    assert r.passed is False and r.message == "y: max speed_kmh in t [50, 60] s: no samples selected, " \
-        "bound > r's value km/h: FAILED"
+    assert (
+        r.passed is False
+        and r.message == "y: max speed_kmh in t [50, 60] s: no samples selected, bound > r's value km/h: FAILED"
+    )
     assert evaluate(crit, SIGNALS, SUMMARY, {"r": _other(0)})[0].passed is False
 
 
@@ -241,10 +298,17 @@ def test_large_values_are_printed_without_exponent():
 
 
 def test_as_dict_is_json_safe_and_round_trips():
-    crit = parse({"name": "a", "description": "regen at most half the motor's torque", "signal": "regen_torque_nm",
-                  "stat": "max", "max": 2.5},
-                 {"name": "b", "signal": "speed_kmh", "stat": "max", "window_s": [50, 60], "max": 1},
-                 {"name": "c", "summary": "soc_end", "compare": {"run": "I", "relation": "gt"}})
+    crit = parse(
+        {
+            "name": "a",
+            "description": "regen at most half the motor's torque",
+            "signal": "regen_torque_nm",
+            "stat": "max",
+            "max": 2.5,
+        },
+        {"name": "b", "signal": "speed_kmh", "stat": "max", "window_s": [50, 60], "max": 1},
+        {"name": "c", "summary": "soc_end", "compare": {"run": "I", "relation": "gt"}},
+    )
     sig = {**SIGNALS, "regen_torque_nm": np.where(T > 9, np.nan, SIGNALS["regen_torque_nm"])}
     results = evaluate(crit, sig, SUMMARY)
     text = json.dumps(report(results), allow_nan=False)
@@ -304,53 +368,61 @@ def _edit(**changes):
     return {k: v for k, v in item.items() if v is not ...}  # ... removes a key
 
 
-@pytest.mark.parametrize(("item", "fragment"), [
-    (_edit(colour="red"), "unknown key 'colour'"),
-    (_edit(signal="soc"), "unknown signal 'soc' (known: accelerator,"),
-    (_edit(signal=..., summary="soc"), "unknown summary key 'soc'"),
-    (_edit(signal=...), "needs exactly one subject"),
-    (_edit(summary="soc_end"), "needs exactly one subject"),
-    (_edit(signal=..., summary="soc_end", stat="max"), "stat: applies to signal criteria only"),
-    (_edit(signal=..., summary="soc_end", stat=..., window_s=[0, 1]), "window_s: applies to signal criteria only"),
-    (_edit(stat=...), "stat: expected one of max, min, mean, rms, absmax, first, last, change, duration_s"),
-    (_edit(stat="median"), "stat: expected one of"),
-    (_edit(minus="sosc"), "minus: unknown signal 'sosc'"),
-    (_edit(minus="front_bar"), "minus: front_bar is not in the unit of speed_kmh"),
-    (_edit(max=...), "needs a bound"),
-    (_edit(max="3"), "max: expected a number, got str '3'"),
-    (_edit(max=True), "max: expected a number"),
-    (_edit(max=float("nan")), "max: must be finite"),
-    (_edit(min=float("inf")), "min: must be finite"),
-    (_edit(min=4), "min 4 is above max 3"),
-    (_edit(max=..., compare={"run": "I", "relation": "gt"}, min=1), "compare and min/max are mutually exclusive"),
-    (_edit(max=..., compare={"run": "I"}), "compare: missing key 'relation'"),
-    (_edit(max=..., compare={"relation": "gt"}), "compare: missing key 'run'"),
-    (_edit(max=..., compare={"run": "I", "relation": ">"}), "compare.relation: expected one of gt, ge, lt, le"),
-    (_edit(max=..., compare={"run": "I", "relation": ["gt"]}), "compare.relation: expected one of"),
-    (_edit(stat=["max"]), "stat: expected one of"),
-    (_edit(max=..., compare={"run": "I", "relation": "gt", "by": 1}), "compare: unknown key 'by'"),
-    (_edit(max=..., compare={"run": "I", "relation": "gt", "margin": float("nan")}), "compare.margin: must be"),
-    (_edit(max=..., compare={"run": 3, "relation": "gt"}), "compare.run: expected a run name"),
-    (_edit(max=..., compare="I"), "compare: expected {run: NAME"),
-    (_edit(window_s=[5]), "window_s: expected [t0, t1]"),
-    (_edit(window_s="0-5"), "window_s: expected [t0, t1]"),
-    (_edit(window_s=[5, 1]), "window_s: t0 5 is after t1 1"),
-    (_edit(window_s=[0, float("nan")]), "window_s[1]: must be finite"),
-    (_edit(when=[]), "when: expected a non-empty list"),
-    (_edit(when={"signal": "speed_kmh", "gt": 1}), "when: expected a non-empty list"),
-    (_edit(when=["speed_kmh > 1"]), "when[0]: expected {signal: NAME"),
-    (_edit(when=[{"signal": "speed_kmh", "gt": 1}, {"signal": "speed_kmh"}]), "when[1]: needs exactly one of"),
-    (_edit(when=[{"signal": "speed_kmh", "gt": 1, "lt": 5}]), "when[0]: needs exactly one of gt, ge, lt, le, got gt,"),
-    (_edit(when=[{"signal": "speed_kmh", "eq": 1}]), "when[0]: unknown key 'eq'"),
-    (_edit(when=[{"gt": 1}]), "when[0]: missing key 'signal'"),
-    (_edit(when=[{"signal": "spd", "gt": 1}]), "when[0].signal: unknown signal 'spd'"),
-    (_edit(when=[{"signal": "speed_kmh", "gt": "1"}]), "when[0].gt: expected a number"),
-    (_edit(when=[{"signal": "speed_kmh", "gt": float("nan")}]), "when[0].gt: must be finite"),
-    (_edit(stat="duration_s"), "stat duration_s needs a `when` condition"),
-    (_edit(stat="fraction", minus="target_speed_kmh", when=[{"signal": "speed_kmh", "gt": 1}]),
-     "minus: has no effect with stat fraction"),
-    (_edit(description=5), "description: expected a non-empty string"),
-])
+@pytest.mark.parametrize(
+    ("item", "fragment"),
+    [
+        (_edit(colour="red"), "unknown key 'colour'"),
+        (_edit(signal="soc"), "unknown signal 'soc' (known: accelerator,"),
+        (_edit(signal=..., summary="soc"), "unknown summary key 'soc'"),
+        (_edit(signal=...), "needs exactly one subject"),
+        (_edit(summary="soc_end"), "needs exactly one subject"),
+        (_edit(signal=..., summary="soc_end", stat="max"), "stat: applies to signal criteria only"),
+        (_edit(signal=..., summary="soc_end", stat=..., window_s=[0, 1]), "window_s: applies to signal criteria only"),
+        (_edit(stat=...), "stat: expected one of max, min, mean, rms, absmax, first, last, change, duration_s"),
+        (_edit(stat="median"), "stat: expected one of"),
+        (_edit(minus="sosc"), "minus: unknown signal 'sosc'"),
+        (_edit(minus="front_bar"), "minus: front_bar is not in the unit of speed_kmh"),
+        (_edit(max=...), "needs a bound"),
+        (_edit(max="3"), "max: expected a number, got str '3'"),
+        (_edit(max=True), "max: expected a number"),
+        (_edit(max=float("nan")), "max: must be finite"),
+        (_edit(min=float("inf")), "min: must be finite"),
+        (_edit(min=4), "min 4 is above max 3"),
+        (_edit(max=..., compare={"run": "I", "relation": "gt"}, min=1), "compare and min/max are mutually exclusive"),
+        (_edit(max=..., compare={"run": "I"}), "compare: missing key 'relation'"),
+        (_edit(max=..., compare={"relation": "gt"}), "compare: missing key 'run'"),
+        (_edit(max=..., compare={"run": "I", "relation": ">"}), "compare.relation: expected one of gt, ge, lt, le"),
+        (_edit(max=..., compare={"run": "I", "relation": ["gt"]}), "compare.relation: expected one of"),
+        (_edit(stat=["max"]), "stat: expected one of"),
+        (_edit(max=..., compare={"run": "I", "relation": "gt", "by": 1}), "compare: unknown key 'by'"),
+        (_edit(max=..., compare={"run": "I", "relation": "gt", "margin": float("nan")}), "compare.margin: must be"),
+        (_edit(max=..., compare={"run": 3, "relation": "gt"}), "compare.run: expected a run name"),
+        (_edit(max=..., compare="I"), "compare: expected {run: NAME"),
+        (_edit(window_s=[5]), "window_s: expected [t0, t1]"),
+        (_edit(window_s="0-5"), "window_s: expected [t0, t1]"),
+        (_edit(window_s=[5, 1]), "window_s: t0 5 is after t1 1"),
+        (_edit(window_s=[0, float("nan")]), "window_s[1]: must be finite"),
+        (_edit(when=[]), "when: expected a non-empty list"),
+        (_edit(when={"signal": "speed_kmh", "gt": 1}), "when: expected a non-empty list"),
+        (_edit(when=["speed_kmh > 1"]), "when[0]: expected {signal: NAME"),
+        (_edit(when=[{"signal": "speed_kmh", "gt": 1}, {"signal": "speed_kmh"}]), "when[1]: needs exactly one of"),
+        (
+            _edit(when=[{"signal": "speed_kmh", "gt": 1, "lt": 5}]),
+            "when[0]: needs exactly one of gt, ge, lt, le, got gt,",
+        ),
+        (_edit(when=[{"signal": "speed_kmh", "eq": 1}]), "when[0]: unknown key 'eq'"),
+        (_edit(when=[{"gt": 1}]), "when[0]: missing key 'signal'"),
+        (_edit(when=[{"signal": "spd", "gt": 1}]), "when[0].signal: unknown signal 'spd'"),
+        (_edit(when=[{"signal": "speed_kmh", "gt": "1"}]), "when[0].gt: expected a number"),
+        (_edit(when=[{"signal": "speed_kmh", "gt": float("nan")}]), "when[0].gt: must be finite"),
+        (_edit(stat="duration_s"), "stat duration_s needs a `when` condition"),
+        (
+            _edit(stat="fraction", minus="target_speed_kmh", when=[{"signal": "speed_kmh", "gt": 1}]),
+            "minus: has no effect with stat fraction",
+        ),
+        (_edit(description=5), "description: expected a non-empty string"),
+    ],
+)
 def test_malformed_criterion_names_file_index_and_name(item, fragment):
     with pytest.raises(CriteriaError) as e:
         parse(GOOD | {"name": "fine"}, item)
@@ -360,14 +432,17 @@ def test_malformed_criterion_names_file_index_and_name(item, fragment):
     assert isinstance(e.value, ValueError)
 
 
-@pytest.mark.parametrize(("data", "message"), [
-    ({"name": "x"}, "paper.yaml: criteria: expected a list of mappings, got a mapping"),
-    ([GOOD, "max speed < 3"], "paper.yaml: criteria[1]: expected a mapping, got str 'max speed < 3'"),
-    ([GOOD, {"signal": "speed_kmh", "stat": "max", "max": 3}], "paper.yaml: criteria[1]: missing key 'name'"),
-    ([GOOD, {**GOOD, "name": 7}], "paper.yaml: criteria[1]: name: expected a non-empty string, got int 7"),
-    ([GOOD, {**GOOD, "name": None}], "paper.yaml: criteria[1]: name: expected a non-empty string, got NoneType"),
-    ([GOOD, GOOD], "paper.yaml: criteria[1] (bad_one): name already used by criteria[0]"),
-])
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        ({"name": "x"}, "paper.yaml: criteria: expected a list of mappings, got a mapping"),
+        ([GOOD, "max speed < 3"], "paper.yaml: criteria[1]: expected a mapping, got str 'max speed < 3'"),
+        ([GOOD, {"signal": "speed_kmh", "stat": "max", "max": 3}], "paper.yaml: criteria[1]: missing key 'name'"),
+        ([GOOD, {**GOOD, "name": 7}], "paper.yaml: criteria[1]: name: expected a non-empty string, got int 7"),
+        ([GOOD, {**GOOD, "name": None}], "paper.yaml: criteria[1]: name: expected a non-empty string, got NoneType"),
+        ([GOOD, GOOD], "paper.yaml: criteria[1] (bad_one): name already used by criteria[0]"),
+    ],
+)
 def test_malformed_list_or_names(data, message):
     with pytest.raises(CriteriaError) as e:
         parse_criteria(data, WHERE, COLUMNS, SUMMARY_KEYS)
@@ -376,6 +451,7 @@ def test_malformed_list_or_names(data, message):
 
 def test_time_signal_needed_for_windows_and_durations():
     with pytest.raises(CriteriaError, match=r"criteria\[0\] \(w\): needs the time signal 't_s'"):
-        parse_criteria([{"name": "w", "signal": "x_kmh", "stat": "max", "window_s": [0, 1], "max": 1}], WHERE,
-                       ["x_kmh"], ())
+        parse_criteria(
+            [{"name": "w", "signal": "x_kmh", "stat": "max", "window_s": [0, 1], "max": 1}], WHERE, ["x_kmh"], ()
+        )
     assert parse_criteria([{"name": "w", "signal": "x_kmh", "stat": "max", "max": 1}], WHERE, ["x_kmh"], ())

@@ -26,8 +26,12 @@ class BusSettings:
 
     def describe(self) -> dict[str, Any]:
         """For the run record."""
-        return {"interface": self.interface, "channel": self.channel, "bitrate": self.bitrate,
-                "options": dict(self.options)}
+        return {
+            "interface": self.interface,
+            "channel": self.channel,
+            "bitrate": self.bitrate,
+            "options": dict(self.options),
+        }
 
 
 def known_interfaces() -> tuple[str, ...]:
@@ -47,8 +51,10 @@ def open_bus(settings: BusSettings) -> can.BusABC:
         except (can.CanError, ValueError, OSError, ImportError) as e:
             raise BusError(f"cannot open the bus from python-can's configuration ({where}): {e}") from None
     if settings.interface not in can.interfaces.VALID_INTERFACES:
-        raise BusError(f"unknown CAN interface {settings.interface!r} (python-can knows: "
-                       f"{', '.join(known_interfaces())}, or 'auto' for python-can's own configuration)")
+        raise BusError(
+            f"unknown CAN interface {settings.interface!r} (python-can knows: "
+            f"{', '.join(known_interfaces())}, or 'auto' for python-can's own configuration)"
+        )
     try:
         return can.Bus(channel=settings.channel, interface=settings.interface, ignore_config=True, **kwargs)
     except (can.CanError, ValueError, OSError, ImportError, TypeError) as e:

@@ -91,9 +91,19 @@ def _spec(message: Message) -> MessageSpec:
                     sna[s.name] = raw * s.scale + s.offset
     if message.cycle_time is None:
         raise DbcError(f"{message.name}: no GenMsgCycleTime in the DBC")
-    return MessageSpec(message.name, message.frame_id, message.length, message.cycle_time / 1000.0, message,
-                       crc if e2e else None, counter if e2e else None,
-                       tuple((base + k) % 256 for k in range(COUNTER_MODULO)), payload, limits, sna)
+    return MessageSpec(
+        message.name,
+        message.frame_id,
+        message.length,
+        message.cycle_time / 1000.0,
+        message,
+        crc if e2e else None,
+        counter if e2e else None,
+        tuple((base + k) % 256 for k in range(COUNTER_MODULO)),
+        payload,
+        limits,
+        sna,
+    )
 
 
 class Codec:
@@ -125,8 +135,9 @@ class Codec:
         try:
             return self._by_name[name]
         except KeyError:
-            raise KeyError(f"{name!r} is not a message of {self.path.name} "
-                           f"(known: {', '.join(self._by_name)})") from None
+            raise KeyError(
+                f"{name!r} is not a message of {self.path.name} (known: {', '.join(self._by_name)})"
+            ) from None
 
     def spec_by_id(self, frame_id: int) -> MessageSpec | None:
         return self._by_id.get(frame_id)

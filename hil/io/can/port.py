@@ -47,9 +47,18 @@ class CyclicMessage:
 class CanPort:
     """Bus, codec and supervision of one node. The bus is received, not made, here."""
 
-    def __init__(self, bus: can.BusABC, codec: Codec, inputs: Iterable[str], who: str,
-                 timeout_cycles: float = 5.0, recovery_frames: int = 2, log: logging.Logger | None = None,
-                 monitor: Iterable[str] = (), tap: Callable[[can.Message], None] | None = None) -> None:
+    def __init__(
+        self,
+        bus: can.BusABC,
+        codec: Codec,
+        inputs: Iterable[str],
+        who: str,
+        timeout_cycles: float = 5.0,
+        recovery_frames: int = 2,
+        log: logging.Logger | None = None,
+        monitor: Iterable[str] = (),
+        tap: Callable[[can.Message], None] | None = None,
+    ) -> None:
         """inputs are supervised; monitor frames are only decoded and kept; tap sees every frame sent
         and every frame received (the run record's CAN log)."""
         self.bus = bus
@@ -58,8 +67,7 @@ class CanPort:
         self._maps = self.signals.maps
         self.log = log or logging.getLogger(f"hil.can.{who}")
         names = tuple(inputs)
-        self.supervisor = Supervisor((codec.spec(n) for n in names), who, timeout_cycles, recovery_frames,
-                                     log=self.log)
+        self.supervisor = Supervisor((codec.spec(n) for n in names), who, timeout_cycles, recovery_frames, log=self.log)
         self._inputs = {codec.spec(n).frame_id: codec.spec(n) for n in names}
         self._monitor = {codec.spec(n).frame_id: codec.spec(n) for n in monitor}
         self.tap = tap
@@ -76,22 +84,27 @@ class CanPort:
         self._tx_counter[name] = (k + 1) % COUNTER_MODULO
         return k
 
-    def send(self, name: str, values: Mapping[str, float], counter: int | None = None,
-             timestamp: float = 0.0) -> int:
+    def send(self, name: str, values: Mapping[str, float], counter: int | None = None, timestamp: float = 0.0) -> int:
         """Send one frame of DBC signal values now, with the message's next alive counter (or the one
         given); returns the counter."""
         k = self.next_counter(name) if counter is None else counter
         spec = self.codec.spec(name)
-        msg = can.Message(timestamp=timestamp, arbitration_id=spec.frame_id, is_extended_id=False,
-                          data=self.codec.encode(name, values, k), is_rx=False)
+        msg = can.Message(
+            timestamp=timestamp,
+            arbitration_id=spec.frame_id,
+            is_extended_id=False,
+            data=self.codec.encode(name, values, k),
+            is_rx=False,
+        )
         self.bus.send(msg)
         self.frames_tx += 1
         if self.tap is not None:
             self.tap(msg)
         return k
 
-    def send_fields(self, name: str, fields: Mapping[str, Any], counter: int | None = None,
-                    timestamp: float = 0.0) -> int:
+    def send_fields(
+        self, name: str, fields: Mapping[str, Any], counter: int | None = None, timestamp: float = 0.0
+    ) -> int:
         """send() of named field values (hil/io/can/signals.py converts them to the DBC's units)."""
         return self.send(name, self._maps[name].to_wire(fields), counter, timestamp)
 

@@ -37,8 +37,9 @@ class Field(NamedTuple):
     from_wire: Callable[[float], Any]
 
 
-def _f(signal: str, name: str, to_wire: Callable[[Any], float] = _same,
-       from_wire: Callable[[float], Any] = _same) -> Field:
+def _f(
+    signal: str, name: str, to_wire: Callable[[Any], float] = _same, from_wire: Callable[[float], Any] = _same
+) -> Field:
     return Field(signal, name, to_wire, from_wire)
 
 
@@ -49,23 +50,40 @@ def _flag(signal: str, name: str) -> Field:
 # every payload signal of dbc/hil_bench.dbc, by message (E2E counter and CRC are the codec's)
 FIELDS: dict[str, tuple[Field, ...]] = {
     "BENCH_Sensor": (_f("MasterCylPressure", "master_cylinder_bar"),),  # NaN: not available (SNA)
-    "BENCH_Vehicle": (_flag("ClutchLocked", "clutch_locked"),
-                      _f("VehicleSpeed", "speed_kmh"),
-                      _f("MotorSpeed", "motor_speed_rad_s", units.rad_s_to_rpm, units.rpm_to_rad_s),
-                      _f("CvtRatio", "ratio")),
-    "BENCH_Battery": (_f("BatterySoc", "soc_pct"),
-                      _f("ChargePowerLimit", "charge_limit_w", units.w_to_kw, units.kw_to_w)),
-    "BENCH_Hydraulics": (_flag("PumpOn", "pump_on"), _flag("ValveActive", "valve_active"),
-                         _f("AccumulatorPressure", "accumulator_bar"), _f("FrontPressure", "front_bar"),
-                         _f("RearPressure", "rear_bar")),
-    "BCU_BrakeCmd": (_f("EchoCounter", "echo_counter", from_wire=_int_from_wire),
-                     _f("RegenTorqueRequest", "regen_torque_nm"), _f("FrontPressureRequest", "front_pressure_bar"),
-                     _flag("ValveMode", "regulate")),
-    "BCU_Status": (_f("Mode", "mode", from_wire=_int_from_wire), _f("Algorithm", "algorithm_ii", from_wire=_int_from_wire),
-                   _flag("InputTimeout", "input_timeout"), _flag("CrcError", "crc_error"),
-                   _flag("CounterError", "counter_error"), _flag("DlcError", "dlc_error"),
-                   _flag("SensorInvalid", "sensor_invalid"), _flag("RegenActive", "regen_active"),
-                   _f("FaultCount", "fault_count", from_wire=_int_from_wire)),
+    "BENCH_Vehicle": (
+        _flag("ClutchLocked", "clutch_locked"),
+        _f("VehicleSpeed", "speed_kmh"),
+        _f("MotorSpeed", "motor_speed_rad_s", units.rad_s_to_rpm, units.rpm_to_rad_s),
+        _f("CvtRatio", "ratio"),
+    ),
+    "BENCH_Battery": (
+        _f("BatterySoc", "soc_pct"),
+        _f("ChargePowerLimit", "charge_limit_w", units.w_to_kw, units.kw_to_w),
+    ),
+    "BENCH_Hydraulics": (
+        _flag("PumpOn", "pump_on"),
+        _flag("ValveActive", "valve_active"),
+        _f("AccumulatorPressure", "accumulator_bar"),
+        _f("FrontPressure", "front_bar"),
+        _f("RearPressure", "rear_bar"),
+    ),
+    "BCU_BrakeCmd": (
+        _f("EchoCounter", "echo_counter", from_wire=_int_from_wire),
+        _f("RegenTorqueRequest", "regen_torque_nm"),
+        _f("FrontPressureRequest", "front_pressure_bar"),
+        _flag("ValveMode", "regulate"),
+    ),
+    "BCU_Status": (
+        _f("Mode", "mode", from_wire=_int_from_wire),
+        _f("Algorithm", "algorithm_ii", from_wire=_int_from_wire),
+        _flag("InputTimeout", "input_timeout"),
+        _flag("CrcError", "crc_error"),
+        _flag("CounterError", "counter_error"),
+        _flag("DlcError", "dlc_error"),
+        _flag("SensorInvalid", "sensor_invalid"),
+        _flag("RegenActive", "regen_active"),
+        _f("FaultCount", "fault_count", from_wire=_int_from_wire),
+    ),
 }
 
 
@@ -122,8 +140,10 @@ class SignalMap:
             missing = [s for s in spec.payload if s not in mapped]
             unknown = sorted(mapped - set(spec.payload))
             if missing or unknown:
-                raise DbcError(f"{codec.path}: {name} has signals {', '.join(spec.payload)}; the bench expects "
-                               f"{', '.join(f.signal for f in message_fields)}")
+                raise DbcError(
+                    f"{codec.path}: {name} has signals {', '.join(spec.payload)}; the bench expects "
+                    f"{', '.join(f.signal for f in message_fields)}"
+                )
             self.maps[name] = MessageMap(spec, message_fields)
 
     def __getitem__(self, name: str) -> MessageMap:
@@ -142,8 +162,10 @@ class SendSchedule:
         for s in self.specs:
             n = s.cycle_time_s / base_period_s
             if abs(n - round(n)) > 1e-9 or round(n) < 1:
-                raise DbcError(f"{s.name}: its cycle time {s.cycle_time_s * 1e3:g} ms is not a whole number of "
-                               f"the node's {base_period_s * 1e3:g} ms cycle")
+                raise DbcError(
+                    f"{s.name}: its cycle time {s.cycle_time_s * 1e3:g} ms is not a whole number of "
+                    f"the node's {base_period_s * 1e3:g} ms cycle"
+                )
             every.append(round(n))
         self.every = tuple(every)
         period = math.lcm(*self.every)

@@ -48,12 +48,20 @@ class Supervisor:
     lockstep cycle count): the supervisor never reads a clock.
     """
 
-    def __init__(self, specs: Iterable[MessageSpec], who: str, timeout_cycles: float = 5.0,
-                 recovery_frames: int = 2, max_counter_delta: int = 5, max_repeats: int | None = None,
-                 log: logging.Logger | None = None) -> None:
+    def __init__(
+        self,
+        specs: Iterable[MessageSpec],
+        who: str,
+        timeout_cycles: float = 5.0,
+        recovery_frames: int = 2,
+        max_counter_delta: int = 5,
+        max_repeats: int | None = None,
+        log: logging.Logger | None = None,
+    ) -> None:
         if timeout_cycles <= 1 or recovery_frames < 1 or not 1 <= max_counter_delta < COUNTER_MODULO:
-            raise ValueError("timeout_cycles must exceed 1, recovery_frames >= 1, "
-                             f"1 <= max_counter_delta < {COUNTER_MODULO}")
+            raise ValueError(
+                f"timeout_cycles must exceed 1, recovery_frames >= 1, 1 <= max_counter_delta < {COUNTER_MODULO}"
+            )
         self.inputs = {s.name: InputState(s, timeout_cycles * s.cycle_time_s) for s in specs}
         self.who = who
         self.recovery_frames = recovery_frames
@@ -68,8 +76,12 @@ class Supervisor:
     def frame_ok(self, now_s: float, name: str, counter: int | None, valid: bool = True) -> bool:
         """A frame of input `name` decoded with a good CRC; returns whether its values may be used."""
         st = self.inputs[name]
-        if counter is not None and st.last_counter is not None and st.last_ok_s is not None \
-                and now_s - st.last_ok_s <= st.timeout_s:
+        if (
+            counter is not None
+            and st.last_counter is not None
+            and st.last_ok_s is not None
+            and now_s - st.last_ok_s <= st.timeout_s
+        ):
             delta = (counter - st.last_counter) % COUNTER_MODULO
             if delta == 0:
                 st.repeats += 1

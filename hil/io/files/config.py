@@ -33,16 +33,14 @@ class _Loader(yaml.SafeLoader):
         for key_node, _ in node.value:
             key = self.construct_object(key_node, deep=deep)
             if key in seen:
-                raise yaml.constructor.ConstructorError(
-                    None, None, f"duplicate key {key!r}", key_node.start_mark)
+                raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
             seen.add(key)
         return super().construct_mapping(node, deep)
 
 
 _Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
-    list("-+0123456789"))
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"), list("-+0123456789")
+)
 
 
 def read_yaml(path: str | os.PathLike[str]) -> object:
@@ -92,13 +90,17 @@ def load_bench(path: str | os.PathLike[str]) -> BenchConfig:
 
     data = read_yaml(path)
     if isinstance(data, dict) and "can_period_s" in data:
-        raise ConfigError(f"{path}: can_period_s: no longer a setting: the CAN cycle is the DBC's (BENCH_Sensor's "
-                          "GenMsgCycleTime, 10 ms); remove the key")
+        raise ConfigError(
+            f"{path}: can_period_s: no longer a setting: the CAN cycle is the DBC's (BENCH_Sensor's "
+            "GenMsgCycleTime, 10 ms); remove the key"
+        )
     bench = bench_from_mapping(data, str(path))
     _check_vehicle(path, bench.vehicle)
     if bench.bus is not None and bench.bus.interface not in (*known_interfaces(), AUTO):
-        raise ConfigError(f"{path}: bus.interface: unknown CAN interface {bench.bus.interface!r} (python-can "
-                          f"knows: {', '.join(known_interfaces())}, or 'auto' for python-can's own configuration)")
+        raise ConfigError(
+            f"{path}: bus.interface: unknown CAN interface {bench.bus.interface!r} (python-can "
+            f"knows: {', '.join(known_interfaces())}, or 'auto' for python-can's own configuration)"
+        )
     return bench
 
 
@@ -114,6 +116,7 @@ def load_scenario(path: str | os.PathLike[str]) -> ScenarioConfig:
     if scenario.vehicle is not None:
         _check_vehicle(path, scenario.vehicle)
     if scenario.schedule is not None and Path(scenario.schedule).suffix != ".csv" and scenario.schedule not in BUILTIN:
-        raise ConfigError(f"{path}: schedule: {scenario.schedule!r} is neither a builtin ({', '.join(BUILTIN)}) "
-                          "nor a .csv file")
+        raise ConfigError(
+            f"{path}: schedule: {scenario.schedule!r} is neither a builtin ({', '.join(BUILTIN)}) nor a .csv file"
+        )
     return dataclasses.replace(scenario, criteria=parse_criteria(criteria, str(path), COLUMNS, SUMMARY_KEYS))

@@ -113,12 +113,15 @@ def _pick(
     if not matches:
         candidates = [repr(h.strip()) for h, n in zip(header, names) if n.startswith(quantity)]
         found = f"found {', '.join(candidates)} (unknown unit)" if candidates else f"found columns {header!r}"
-        raise ScheduleError(f"{where}: line {line}: no {quantity} column in a known unit; {found}; accepted: {accepted}")
+        raise ScheduleError(
+            f"{where}: line {line}: no {quantity} column in a known unit; {found}; accepted: {accepted}"
+        )
     return matches[0], units[names[matches[0]]]
 
 
-def csv_number(cells: list[str], col: int, column: str, where: str, line: int,
-               error: type[ValueError] = ScheduleError) -> float:
+def csv_number(
+    cells: list[str], col: int, column: str, where: str, line: int, error: type[ValueError] = ScheduleError
+) -> float:
     """Cell `col` of a data row as a float (nan/inf parse here and are rejected by validation); raises
     `error` naming the file, the line and the column."""
     if col >= len(cells):

@@ -24,8 +24,20 @@ from hil.errors import HilError
 from hil.io.can.codec import Codec, FrameError
 from hil.io.files.schedule import csv_number
 
-__all__ = ["Trace", "TraceError", "load_trace", "resample", "KINDS", "FORMATS", "TIME_COLUMNS", "BRAKE_COLUMNS",
-           "ACCELERATOR_COLUMNS", "TARGET_SPEED_COLUMNS", "DBC_PRESSURE_UNITS", "RECORD_BRAKE_COLUMN"]
+__all__ = [
+    "Trace",
+    "TraceError",
+    "load_trace",
+    "resample",
+    "KINDS",
+    "FORMATS",
+    "TIME_COLUMNS",
+    "BRAKE_COLUMNS",
+    "ACCELERATOR_COLUMNS",
+    "TARGET_SPEED_COLUMNS",
+    "DBC_PRESSURE_UNITS",
+    "RECORD_BRAKE_COLUMN",
+]
 
 KINDS = ("pressure_bar", "pedal_force_n", "pedal_travel_mm", "pedal_travel_fraction")
 FORMATS = ("csv", "candump", "asc", "blf", "mf4")
@@ -47,10 +59,18 @@ RECORD_BRAKE_COLUMN = "brake_pedal_force_n"
 ACCELERATOR_COLUMNS: dict[str, float] = {"accelerator": 1.0}
 TARGET_SPEED_COLUMNS: dict[str, float] = {"target_speed_kmh": 1.0 / 3.6, "target_speed_mps": 1.0}
 # A column whose name starts like this means that quantity: without an accepted unit it is an error.
-_STEMS: dict[str, tuple[str, ...]] = {"time": ("time",), "brake": ("brake", "pedal", "pressure", "master_cyl", "mc_"),
-          "accelerator": ("accelerator",), "target speed": ("target_speed",)}
-_ACCEPTED: dict[str, Mapping[str, object]] = {"time": TIME_COLUMNS, "brake": BRAKE_COLUMNS, "accelerator": ACCELERATOR_COLUMNS,
-             "target speed": TARGET_SPEED_COLUMNS}
+_STEMS: dict[str, tuple[str, ...]] = {
+    "time": ("time",),
+    "brake": ("brake", "pedal", "pressure", "master_cyl", "mc_"),
+    "accelerator": ("accelerator",),
+    "target speed": ("target_speed",),
+}
+_ACCEPTED: dict[str, Mapping[str, object]] = {
+    "time": TIME_COLUMNS,
+    "brake": BRAKE_COLUMNS,
+    "accelerator": ACCELERATOR_COLUMNS,
+    "target speed": TARGET_SPEED_COLUMNS,
+}
 
 DBC_PRESSURE_UNITS: dict[str, float] = {"bar": 1.0, "kpa": 0.01}  # a user DBC signal's unit, to bar
 PROJECT_MESSAGE, PROJECT_SIGNAL = "BENCH_Sensor", "MasterCylPressure"
@@ -106,9 +126,15 @@ class _Samples(NamedTuple):
     brake_name: str
 
 
-def load_trace(path: str | os.PathLike[str], fmt: str | None = None, dbc: str | os.PathLike[str] | None = None,
-               signal: str | None = None, start_s: float | None = None, end_s: float | None = None,
-               max_gap_s: float = 0.5) -> Trace:
+def load_trace(
+    path: str | os.PathLike[str],
+    fmt: str | None = None,
+    dbc: str | os.PathLike[str] | None = None,
+    signal: str | None = None,
+    start_s: float | None = None,
+    end_s: float | None = None,
+    max_gap_s: float = 0.5,
+) -> Trace:
     """Read, validate and window a trace. The window [start_s, end_s] is in seconds from the file's first
     sample; the trace returned starts at 0.0 at the first sample inside it. CAN logs carry the pressure
     of the project's BENCH_Sensor.MasterCylPressure, or of `signal` ("Message.Signal" or a name unique
@@ -128,8 +154,10 @@ def load_trace(path: str | os.PathLike[str], fmt: str | None = None, dbc: str | 
         samples = _read_csv(path, where)
     else:
         if (dbc is None) != (signal is None):
-            raise TraceError(f"{where}: give both dbc and signal to decode another DBC's signal (or neither for "
-                             f"the project's {PROJECT_MESSAGE}.{PROJECT_SIGNAL})")
+            raise TraceError(
+                f"{where}: give both dbc and signal to decode another DBC's signal (or neither for "
+                f"the project's {PROJECT_MESSAGE}.{PROJECT_SIGNAL})"
+            )
         samples = _read_log(path, where, fmt, _decoder(dbc, signal))
     _validate(samples, where, max_gap_s)
     return _window(samples, where, start_s, end_s)
@@ -143,6 +171,7 @@ def resample(trace: Trace, dt_s: float, method: str = "zoh") -> Trace:
     t = trace.t_s
     grid = np.arange(int(math.floor((t[-1] - t[0] + _EPS_S) / dt_s)) + 1) * dt_s + t[0]
     if method == "linear":
+
         def at(y: np.ndarray) -> np.ndarray:
             return np.interp(grid, t, y)
     elif method == "zoh":
@@ -153,9 +182,14 @@ def resample(trace: Trace, dt_s: float, method: str = "zoh") -> Trace:
             return y[index]
     else:
         raise ValueError(f"unknown resampling method {method!r} (known: zoh, linear)")
-    return Trace(trace.source, trace.kind, grid, at(trace.brake),
-                 None if trace.accelerator is None else at(trace.accelerator),
-                 None if trace.target_speed_mps is None else at(trace.target_speed_mps))
+    return Trace(
+        trace.source,
+        trace.kind,
+        grid,
+        at(trace.brake),
+        None if trace.accelerator is None else at(trace.accelerator),
+        None if trace.target_speed_mps is None else at(trace.target_speed_mps),
+    )
 
 
 # -- format ---------------------------------------------------------------------------------------------
@@ -173,12 +207,16 @@ def _format(path: Path, fmt: str | None) -> str:
     with open(path, "rb") as f:
         by_content = _sniff(f.read(4096))
     if by_ext and by_content and by_ext != by_content:
-        raise TraceError(f"{where}: the extension {path.suffix!r} means {by_ext} but the content looks like "
-                         f"{by_content}; pass the format explicitly (fmt / --format)")
+        raise TraceError(
+            f"{where}: the extension {path.suffix!r} means {by_ext} but the content looks like "
+            f"{by_content}; pass the format explicitly (fmt / --format)"
+        )
     found = by_content or by_ext
     if found is None:
-        raise TraceError(f"{where}: unknown format: neither the extension {path.suffix!r} nor the content is one "
-                         f"of csv (.csv), candump (.log), asc (.asc), blf (.blf), mf4 (.mf4)")
+        raise TraceError(
+            f"{where}: unknown format: neither the extension {path.suffix!r} nor the content is one "
+            f"of csv (.csv), candump (.log), asc (.asc), blf (.blf), mf4 (.mf4)"
+        )
     return found
 
 
@@ -211,11 +249,15 @@ def _read_csv(path: Path, where: str) -> _Samples:
         text = path.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError as e:
         raise TraceError(f"{where}: not a text file (byte {e.start} is not UTF-8)") from None
-    rows = [(n, next(csv.reader([line]))) for n, line in enumerate(text.splitlines(), start=1)
-            if line.strip() and not line.strip().startswith("#")]
+    rows = [
+        (n, next(csv.reader([line])))
+        for n, line in enumerate(text.splitlines(), start=1)
+        if line.strip() and not line.strip().startswith("#")
+    ]
     if not rows:
-        raise TraceError(f"{where}: line 1: empty file (no samples); expected a header such as "
-                         f"'time_s,master_cylinder_bar'")
+        raise TraceError(
+            f"{where}: line 1: empty file (no samples); expected a header such as 'time_s,master_cylinder_bar'"
+        )
     header_line, header = rows[0]
     names = [cell.strip().lower() for cell in header]
     _check_names(names, header, where, header_line)
@@ -238,10 +280,14 @@ def _read_csv(path: Path, where: str) -> _Samples:
 
     kind, brake_factor = BRAKE_COLUMNS[names[brake_col]]
     return _Samples(
-        kind, column(time_col) * TIME_COLUMNS[names[time_col]], column(brake_col) * brake_factor,
+        kind,
+        column(time_col) * TIME_COLUMNS[names[time_col]],
+        column(brake_col) * brake_factor,
         None if acc_col is None else column(acc_col),
         None if target_col is None else column(target_col) * TARGET_SPEED_COLUMNS[names[target_col]],
-        lambda i: f"line {lines[i]}", header[brake_col].strip())
+        lambda i: f"line {lines[i]}",
+        header[brake_col].strip(),
+    )
 
 
 def _check_names(names: list[str], header: list[str], where: str, line: int) -> None:
@@ -251,17 +297,20 @@ def _check_names(names: list[str], header: list[str], where: str, line: int) -> 
             raise TraceError(f"{where}: line {line}: column {header[i].strip()!r} appears twice")
         for quantity, stems in _STEMS.items():
             if name.startswith(stems) and not any(name in accepted for accepted in _ACCEPTED.values()):
-                raise TraceError(f"{where}: line {line}: column {header[i].strip()!r} looks like a {quantity} "
-                                 f"column but has no unit or an unknown one; accepted: "
-                                 f"{', '.join(_ACCEPTED[quantity])}")
+                raise TraceError(
+                    f"{where}: line {line}: column {header[i].strip()!r} looks like a {quantity} "
+                    f"column but has no unit or an unknown one; accepted: "
+                    f"{', '.join(_ACCEPTED[quantity])}"
+                )
 
 
 def _one(names: list[str], accepted: dict, quantity: str, where: str, line: int, required: bool = False) -> int | None:
     """Index of the single column naming `quantity` (None if absent and optional)."""
     found = [i for i, name in enumerate(names) if name in accepted]
     if len(found) > 1:
-        raise TraceError(f"{where}: line {line}: several {quantity} columns "
-                         f"({', '.join(names[i] for i in found)}); give exactly one")
+        raise TraceError(
+            f"{where}: line {line}: several {quantity} columns ({', '.join(names[i] for i in found)}); give exactly one"
+        )
     if not found:
         if required:
             raise TraceError(f"{where}: line {line}: no {quantity} column; accepted: {', '.join(accepted)}")
@@ -328,8 +377,10 @@ def _find_signal(db: cantools.database.Database, where: str, signal: str) -> tup
     if not candidates:
         raise TraceError(f"{where}: no signal {signal!r} in the DBC (it has {some or 'no signals'})")
     if len(candidates) > 1:
-        raise TraceError(f"{where}: signal {signal!r} is in several messages "
-                         f"({', '.join(m.name for m, _ in candidates)}); give it as Message.Signal")
+        raise TraceError(
+            f"{where}: signal {signal!r} is in several messages "
+            f"({', '.join(m.name for m, _ in candidates)}); give it as Message.Signal"
+        )
     return candidates[0]
 
 
@@ -373,12 +424,14 @@ def _frames(path: Path, where: str, fmt: str) -> Iterator[tuple[int | None, can.
                 except UnicodeDecodeError:
                     raise TraceError(f"{where}: line {lines.number + 1}: not UTF-8 text") from None
                 except (ValueError, IndexError):
-                    raise TraceError(f"{where}: line {lines.number}: not a {fmt} frame: "
-                                     f"{lines.text.strip()[:80]!r}") from None
+                    raise TraceError(
+                        f"{where}: line {lines.number}: not a {fmt} frame: {lines.text.strip()[:80]!r}"
+                    ) from None
                 yield lines.number, msg
     if fmt == "mf4" and importlib.util.find_spec("asammdf") is None:
-        raise TraceError(f"{where}: reading MF4 needs asammdf; install the optional extra: "
-                         f"pip install 'hil-bench[mf4]'")
+        raise TraceError(
+            f"{where}: reading MF4 needs asammdf; install the optional extra: pip install 'hil-bench[mf4]'"
+        )
     k = 0
     reader: can.BLFReader | can.MF4Reader | None = None
     corrupt: tuple[type[BaseException], ...] = (BLFParseError, struct.error, zlib.error, ValueError)
@@ -438,8 +491,12 @@ def _read_log(path: Path, where: str, fmt: str, decoder: _Decoder) -> _Samples:
     total = 0
     for k, (line, msg) in enumerate(_frames(path, where, fmt)):
         total += 1
-        if (msg.is_error_frame or msg.is_remote_frame or msg.arbitration_id != decoder.frame_id
-                or msg.is_extended_id != decoder.extended):
+        if (
+            msg.is_error_frame
+            or msg.is_remote_frame
+            or msg.arbitration_id != decoder.frame_id
+            or msg.is_extended_id != decoder.extended
+        ):
             continue  # other messages of the bus
         try:
             value = decoder.decode(bytes(msg.data))
@@ -455,8 +512,15 @@ def _read_log(path: Path, where: str, fmt: str, decoder: _Decoder) -> _Samples:
         lines.append(line)
     if not bar:
         raise TraceError(f"{where}: no {decoder.name} frames (no samples; {total} frames of other messages)")
-    return _Samples("pressure_bar", np.array(t), np.array(bar), None, None,
-                    lambda i: _frame_label(frames[i], lines[i]), decoder.name)
+    return _Samples(
+        "pressure_bar",
+        np.array(t),
+        np.array(bar),
+        None,
+        None,
+        lambda i: _frame_label(frames[i], lines[i]),
+        decoder.name,
+    )
 
 
 def _frame_label(frame: int, line: int | None) -> str:
@@ -468,14 +532,16 @@ def _frame_label(frame: int, line: int | None) -> str:
 
 def _validate(s: _Samples, where: str, max_gap_s: float) -> None:
     """Finite values, physical ranges, strictly increasing time without long gaps; errors name the sample."""
-    columns = [("time", s.t), (s.brake_name, s.brake), ("accelerator", s.accelerator),
-               ("target speed", s.target)]
+    columns = [("time", s.t), (s.brake_name, s.brake), ("accelerator", s.accelerator), ("target speed", s.target)]
     for name, values in columns:
         if values is not None and not np.all(np.isfinite(values)):
             i = int(np.flatnonzero(~np.isfinite(values))[0])
             raise TraceError(f"{where}: {s.label(i)}: {name} is {values[i]} (not a finite number)")
-    limits = [(s.brake_name, s.brake, 0.0, 1.0 if s.kind == "pedal_travel_fraction" else math.inf),
-              ("accelerator", s.accelerator, 0.0, 1.0), ("target speed", s.target, 0.0, math.inf)]
+    limits = [
+        (s.brake_name, s.brake, 0.0, 1.0 if s.kind == "pedal_travel_fraction" else math.inf),
+        ("accelerator", s.accelerator, 0.0, 1.0),
+        ("target speed", s.target, 0.0, math.inf),
+    ]
     for name, values, lo, hi in limits:
         if values is None:
             continue
@@ -491,13 +557,16 @@ def _validate(s: _Samples, where: str, max_gap_s: float) -> None:
     if back.size:
         i = int(back[0]) + 1
         what = "repeats" if step[i - 1] == 0.0 else "is before"
-        raise TraceError(f"{where}: {s.label(i)}: time {what} the previous sample's ({s.label(i - 1)}); "
-                         f"timestamps must increase")
+        raise TraceError(
+            f"{where}: {s.label(i)}: time {what} the previous sample's ({s.label(i - 1)}); timestamps must increase"
+        )
     gaps = np.flatnonzero(step > max_gap_s + _EPS_S)
     if gaps.size:
         i = int(gaps[0]) + 1
-        raise TraceError(f"{where}: {s.label(i)}: {step[i - 1]:.6g} s after the previous sample "
-                         f"({s.label(i - 1)}), longer than the largest gap allowed ({max_gap_s:g} s)")
+        raise TraceError(
+            f"{where}: {s.label(i)}: {step[i - 1]:.6g} s after the previous sample "
+            f"({s.label(i - 1)}), longer than the largest gap allowed ({max_gap_s:g} s)"
+        )
 
 
 def _window(s: _Samples, where: str, start_s: float | None, end_s: float | None) -> Trace:
@@ -516,5 +585,11 @@ def _window(s: _Samples, where: str, start_s: float | None, end_s: float | None)
     if np.count_nonzero(keep) < 2:
         raise TraceError(f"{where}: the window {start:g}-{end:g} s holds fewer than two samples")
     t = s.t[keep]
-    return Trace(where, s.kind, t - t[0], s.brake[keep], None if s.accelerator is None else s.accelerator[keep],
-                 None if s.target is None else s.target[keep])
+    return Trace(
+        where,
+        s.kind,
+        t - t[0],
+        s.brake[keep],
+        None if s.accelerator is None else s.accelerator[keep],
+        None if s.target is None else s.target[keep],
+    )

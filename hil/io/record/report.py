@@ -15,8 +15,18 @@ from hil.errors import HilError
 from hil.io.record.writer import CONFIG_YAML, SIGNALS_CSV, SUMMARY_JSON, read_signal_arrays
 
 # the columns the figure needs; every one is in hil.io.record.schema.COLUMNS
-NEEDED = ("t_s", "target_speed_kmh", "speed_kmh", "motor_torque_nm", "regen_request_nm", "soc_pct",
-          "front_bar", "rear_bar", "master_cylinder_bar", "ratio")
+NEEDED = (
+    "t_s",
+    "target_speed_kmh",
+    "speed_kmh",
+    "motor_torque_nm",
+    "regen_request_nm",
+    "soc_pct",
+    "front_bar",
+    "rear_bar",
+    "master_cylinder_bar",
+    "ratio",
+)
 TARGET_TOLERANCE_KMH = 0.5  # two runs of one schedule record the same target, up to sampling
 MISSING_MPL = "matplotlib is needed for reports: pip install matplotlib"
 
@@ -85,9 +95,11 @@ def check_comparable(runs: Sequence[Run]) -> None:
     first = runs[0]
     for r in runs[1:]:
         if r.schedule != first.schedule:
-            raise ReportError(f"{r.path}: schedule {r.schedule[0]!r} (duration {r.schedule[1]}) differs from "
-                              f"{first.path}'s {first.schedule[0]!r} (duration {first.schedule[1]}): "
-                              "report them separately")
+            raise ReportError(
+                f"{r.path}: schedule {r.schedule[0]!r} (duration {r.schedule[1]}) differs from "
+                f"{first.path}'s {first.schedule[0]!r} (duration {first.schedule[1]}): "
+                "report them separately"
+            )
         # the same schedule name may still be another CSV beside another scenario file: compare the traces
         t0, t1 = first.signals["t_s"], r.signals["t_s"]
         common = (t1 >= t0[0]) & (t1 <= t0[-1])  # the runs may differ in duration or decimation
@@ -123,13 +135,24 @@ def _figure(runs: Sequence[Run], path: Path, title: str) -> None:
     thin = dict(lw=1.1)
     panels = [
         ("(a) Vehicle speed", "speed [km/h]", [("speed_kmh", 1, "-", "actual", thin)]),
-        ("(b) Motor torque (negative: generating)", "torque [N m]",
-         [("regen_request_nm", -1, "-", "regen request (negated)", band),
-          ("motor_torque_nm", 1, "-", "motor torque", thin)]),
+        (
+            "(b) Motor torque (negative: generating)",
+            "torque [N m]",
+            [
+                ("regen_request_nm", -1, "-", "regen request (negated)", band),
+                ("motor_torque_nm", 1, "-", "motor torque", thin),
+            ],
+        ),
         ("(c) Battery state of charge", "SOC [%]", [("soc_pct", 1, "-", "SOC", thin)]),
-        ("(d) Wheel brake pressure", "pressure [bar]",
-         [("master_cylinder_bar", 1, "-", "master cylinder", band), ("rear_bar", 1, "--", "rear wheel", thin),
-          ("front_bar", 1, "-", "front wheel", thin)]),
+        (
+            "(d) Wheel brake pressure",
+            "pressure [bar]",
+            [
+                ("master_cylinder_bar", 1, "-", "master cylinder", band),
+                ("rear_bar", 1, "--", "rear wheel", thin),
+                ("front_bar", 1, "-", "front wheel", thin),
+            ],
+        ),
         ("(e) CVT ratio", "ratio [-]", [("ratio", 1, "-", "CVT ratio", thin)]),
     ]
     first = runs[0].signals
@@ -144,7 +167,8 @@ def _figure(runs: Sequence[Run], path: Path, title: str) -> None:
         ax.grid(True, alpha=0.4)
         keys = ([Line2D([], [], color="black", ls="--", label="target")] if ax is axes[0] else []) + [
             Line2D([], [], color="grey", ls=ls, label=lab, **style)  # type: ignore[arg-type]  # style: lw, alpha
-            for _, _, ls, lab, style in lines]
+            for _, _, ls, lab, style in lines
+        ]
         if len(keys) > 1:  # a key of line styles, outside the axes so it never hides a curve
             ax.legend(handles=keys, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
     axes[1].axhline(0.0, color="black", lw=0.6)
@@ -154,22 +178,52 @@ def _figure(runs: Sequence[Run], path: Path, title: str) -> None:
     if len(set(labels)) < len(labels):  # two runs of one setup: tell them apart by directory
         labels = [f"{lab} [{r.path.name}]" for lab, r in zip(labels, runs)]
     fig.suptitle(title, fontsize=12)
-    fig.legend(handles=[Line2D([], [], color=c, lw=2, label=lab) for lab, c in zip(labels, colours)],
-               loc="outside lower center", ncol=min(len(runs), 2), fontsize=9, frameon=False)
+    fig.legend(
+        handles=[Line2D([], [], color=c, lw=2, label=lab) for lab, c in zip(labels, colours)],
+        loc="outside lower center",
+        ncol=min(len(runs), 2),
+        fontsize=9,
+        frameon=False,
+    )
     fig.savefig(path, dpi=120)
 
 
 def _markdown(runs: Sequence[Run], images: Sequence[Path], title: str) -> str:
-    head = ["run", "scenario", "vehicle", "algorithm", "clock", "distance_km", "braking_energy_wh",
-            "regen_energy_wh", "regen share [%]", "soc_start", "soc_end", "fuel_g", "speed_error_rms_kmh", "verdict"]
+    head = [
+        "run",
+        "scenario",
+        "vehicle",
+        "algorithm",
+        "clock",
+        "distance_km",
+        "braking_energy_wh",
+        "regen_energy_wh",
+        "regen share [%]",
+        "soc_start",
+        "soc_end",
+        "fuel_g",
+        "speed_error_rms_kmh",
+        "verdict",
+    ]
     out = [f"# {title}", "", "| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
     for r in runs:
         s = r.summary
-        cells = [r.path.name, r.scenario, r.vehicle, r.algorithm, str(s.get("clock", "n/a")),
-                 _fmt(s.get("distance_km"), 3), _fmt(s.get("braking_energy_wh"), 2),
-                 _fmt(s.get("regen_energy_wh"), 2), _fmt(regen_share_pct(s), 1), _fmt(s.get("soc_start"), 2),
-                 _fmt(s.get("soc_end"), 2), _fmt(s.get("fuel_g"), 2), _fmt(s.get("speed_error_rms_kmh"), 3),
-                 str(s.get("verdict", "n/a"))]
+        cells = [
+            r.path.name,
+            r.scenario,
+            r.vehicle,
+            r.algorithm,
+            str(s.get("clock", "n/a")),
+            _fmt(s.get("distance_km"), 3),
+            _fmt(s.get("braking_energy_wh"), 2),
+            _fmt(s.get("regen_energy_wh"), 2),
+            _fmt(regen_share_pct(s), 1),
+            _fmt(s.get("soc_start"), 2),
+            _fmt(s.get("soc_end"), 2),
+            _fmt(s.get("fuel_g"), 2),
+            _fmt(s.get("speed_error_rms_kmh"), 3),
+            str(s.get("verdict", "n/a")),
+        ]
         out.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
     out.append("")
     out += [f"![{p.stem}]({p.name})" for p in images]

@@ -43,12 +43,13 @@ COLUMNS_SPEC: tuple[Column, ...] = (
     Column("rear_bar", "bar", "rear wheel cylinder pressure", "b.state.rear_bar"),
     Column("accumulator_bar", "bar", "accumulator pressure", "b.state.accumulator_bar"),
     Column("pump_on", "1", "pump driver output", "float(b.inputs.pump_on)"),
-    Column("valve_active", "1", "reducing valve regulating (0: pass-through)",
-           "float(b.inputs.front_valve_active)"),
-    Column("front_command_bar", "bar", "valve driver's front pressure set point",
-           "b.inputs.front_pressure_command_bar"),
-    Column("regen_request_nm", "N m", "regen torque applied from the BCU's request",
-           "b.inputs.regen_torque_request_nm"),
+    Column("valve_active", "1", "reducing valve regulating (0: pass-through)", "float(b.inputs.front_valve_active)"),
+    Column(
+        "front_command_bar", "bar", "valve driver's front pressure set point", "b.inputs.front_pressure_command_bar"
+    ),
+    Column(
+        "regen_request_nm", "N m", "regen torque applied from the BCU's request", "b.inputs.regen_torque_request_nm"
+    ),
     Column("regen_torque_nm", "N m", "regen torque the motor gave", "b.state.regen_torque_nm"),
     Column("motor_torque_nm", "N m", "motor torque", "b.state.motor_torque_nm"),
     Column("engine_torque_nm", "N m", "engine torque", "b.state.engine_torque_nm"),
@@ -65,12 +66,32 @@ COLUMNS: tuple[str, ...] = tuple(c.name for c in COLUMNS_SPEC)
 UNITS: dict[str, str] = {c.name: c.unit for c in COLUMNS_SPEC}
 # one function for the whole row, made from the getters once: a row costs what a hand-written tuple does
 row: Callable[[BenchView], tuple[float, ...]] = eval(  # our own constant expressions
-    "lambda b: (" + ", ".join(c.get for c in COLUMNS_SPEC) + ",)", {"KMH_PER_MPS": KMH_PER_MPS, "RPM": RPM})
+    "lambda b: (" + ", ".join(c.get for c in COLUMNS_SPEC) + ",)", {"KMH_PER_MPS": KMH_PER_MPS, "RPM": RPM}
+)
 row.__doc__ = "One signals.csv row of a BenchView, in COLUMNS order."
 
 
 # the numbers of summary.json: what a scenario's criteria may name
-SUMMARY_KEYS = ("duration_s", "distance_km", "traction_energy_wh", "braking_energy_wh", "regen_energy_wh",
-                "friction_energy_wh", "fuel_g", "soc_start", "soc_end", "speed_error_rms_kmh",
-                "speed_error_max_kmh", "lateness_p99_us", "overruns", "real_time_factor", "can_tx", "can_rx",
-                "e2e_errors", "bcu_timeouts", "valve_fallbacks", "pump_starts", "dropped_records")
+SUMMARY_KEYS = (
+    "duration_s",
+    "distance_km",
+    "traction_energy_wh",
+    "braking_energy_wh",
+    "regen_energy_wh",
+    "friction_energy_wh",
+    "fuel_g",
+    "soc_start",
+    "soc_end",
+    "speed_error_rms_kmh",
+    "speed_error_max_kmh",
+    "lateness_p99_us",
+    "overruns",
+    "real_time_factor",
+    "can_tx",
+    "can_rx",
+    "e2e_errors",
+    "bcu_timeouts",
+    "valve_fallbacks",
+    "pump_starts",
+    "dropped_records",
+)

@@ -42,8 +42,14 @@ class RunRecorder:
     the batch is dropped and its items counted.
     """
 
-    def __init__(self, out_dir: str | os.PathLike[str], columns: Sequence[str], can_log: str = "blf",
-                 queue_size: int = 100_000, unique: bool = False) -> None:
+    def __init__(
+        self,
+        out_dir: str | os.PathLike[str],
+        columns: Sequence[str],
+        can_log: str = "blf",
+        queue_size: int = 100_000,
+        unique: bool = False,
+    ) -> None:
         """unique: a name already taken gets -2, -3, ... (default names, which two runs started in the
         same second share); otherwise it is an error."""
         self.out, self.partial = self._claim(Path(out_dir), unique)
@@ -80,8 +86,10 @@ class RunRecorder:
             except FileExistsError:
                 if unique:
                     continue
-                raise RecordError(f"{partial}: exists: a run is writing there, or one crashed there (look at it, "
-                                  "remove it, or choose another --out)") from None
+                raise RecordError(
+                    f"{partial}: exists: a run is writing there, or one crashed there (look at it, "
+                    "remove it, or choose another --out)"
+                ) from None
             except OSError as e:
                 raise RecordError(f"{partial}: cannot create: {e.strerror}") from None
             return path, partial

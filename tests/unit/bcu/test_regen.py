@@ -58,8 +58,14 @@ def car(name: str):
 
 def meas(p_m=8.0, v=50.0, w=300.0, i=1.0, soc=60.0, charge_w=30e3) -> Measurements:
     """The base case of the hand computations, with the named fields changed."""
-    return Measurements(master_cylinder_bar=p_m, vehicle_speed_kmh=v, motor_speed_rad_s=w,
-                        cvt_ratio=i, soc_pct=soc, charge_limit_w=charge_w)
+    return Measurements(
+        master_cylinder_bar=p_m,
+        vehicle_speed_kmh=v,
+        motor_speed_rad_s=w,
+        cvt_ratio=i,
+        soc_pct=soc,
+        charge_limit_w=charge_w,
+    )
 
 
 def assert_command(c: Command, *, t_reg, p_f, t_r, t_f, regulate=True):
@@ -210,22 +216,25 @@ def test_h_at_brake_detect_regen_starts(algorithm):
     assert c.front_pressure_bar == 0.0
 
 
-@pytest.mark.parametrize("name, w, expected", [
-    # 10 kW: cap 25 N m
-    ("yeo2002_10kw", 0.0, 25.0),     # constant torque 50, capped
-    ("yeo2002_10kw", 100.0, 25.0),   # constant torque 50 (100 x 50 = 5 kW <= 10 kW), capped
-    ("yeo2002_10kw", 200.0, 25.0),   # base speed: 50, capped
-    ("yeo2002_10kw", 300.0, 25.0),   # constant power 10000/300 = 33.3, capped
-    ("yeo2002_10kw", 400.0, 25.0),   # constant power 10000/400 = 25 = cap
-    ("yeo2002_10kw", 500.0, 20.0),   # constant power 10000/500 = 20 < cap: the envelope binds
-    ("yeo2002_10kw", 680.0, 10000 / 680),
-    ("yeo2002_10kw", 681.0, 0.0),    # above 6500 r/min
-    # 30 kW: cap 75 N m
-    ("yeo2002_30kw", 100.0, 75.0),   # constant torque 150, capped
-    ("yeo2002_30kw", 300.0, 75.0),   # constant power 30000/300 = 100, capped
-    ("yeo2002_30kw", 500.0, 60.0),   # constant power 30000/500 = 60 < cap
-    ("yeo2002_30kw", 700.0, 0.0),
-])
+@pytest.mark.parametrize(
+    "name, w, expected",
+    [
+        # 10 kW: cap 25 N m
+        ("yeo2002_10kw", 0.0, 25.0),  # constant torque 50, capped
+        ("yeo2002_10kw", 100.0, 25.0),  # constant torque 50 (100 x 50 = 5 kW <= 10 kW), capped
+        ("yeo2002_10kw", 200.0, 25.0),  # base speed: 50, capped
+        ("yeo2002_10kw", 300.0, 25.0),  # constant power 10000/300 = 33.3, capped
+        ("yeo2002_10kw", 400.0, 25.0),  # constant power 10000/400 = 25 = cap
+        ("yeo2002_10kw", 500.0, 20.0),  # constant power 10000/500 = 20 < cap: the envelope binds
+        ("yeo2002_10kw", 680.0, 10000 / 680),
+        ("yeo2002_10kw", 681.0, 0.0),  # above 6500 r/min
+        # 30 kW: cap 75 N m
+        ("yeo2002_30kw", 100.0, 75.0),  # constant torque 150, capped
+        ("yeo2002_30kw", 300.0, 75.0),  # constant power 30000/300 = 100, capped
+        ("yeo2002_30kw", 500.0, 60.0),  # constant power 30000/500 = 60 < cap
+        ("yeo2002_30kw", 700.0, 0.0),
+    ],
+)
 def test_i_motor_capability_constant_torque_then_constant_power(name, w, expected):
     p, g = car(name)
     assert motor_regen_capability_nm(p, g, w) == pytest.approx(expected, rel=1e-12)
@@ -332,7 +341,8 @@ def test_front_pressure_between_zero_and_master_cylinder(name, algorithm, m):
     c = command(p, g, m, algorithm)
     assert 0.0 <= c.front_pressure_bar <= m.master_cylinder_bar
     assert c.front_demand_nm == pytest.approx(
-        m.master_cylinder_bar * axle_nm_per_bar(g.front_cylinder_area_m2, g), rel=1e-12, abs=0.0)
+        m.master_cylinder_bar * axle_nm_per_bar(g.front_cylinder_area_m2, g), rel=1e-12, abs=0.0
+    )
 
 
 @settings(max_examples=500)
@@ -368,7 +378,8 @@ def test_wheel_regen_is_i_N_times_motor_regen(name, algorithm, m):
     p, g = car(name)
     c = command(p, g, m, algorithm)
     assert c.wheel_regen_torque_nm == pytest.approx(
-        m.cvt_ratio * g.final_drive_ratio * c.regen_torque_nm, rel=1e-12, abs=1e-300)
+        m.cvt_ratio * g.final_drive_ratio * c.regen_torque_nm, rel=1e-12, abs=1e-300
+    )
 
 
 @given(cars, measurements)
@@ -377,8 +388,9 @@ def test_algorithm_II_regen_is_eq_1_within_the_battery_limit(name, m):
     p, g = car(name)
     m = m._replace(master_cylinder_bar=max(m.master_cylinder_bar, p.brake_detect_bar))
     c = command(p, g, m, "II")
-    expected = (w1_soc(p, m.soc_pct) * w2_speed(p, m.vehicle_speed_kmh)
-                * motor_regen_capability_nm(p, g, m.motor_speed_rad_s))
+    expected = (
+        w1_soc(p, m.soc_pct) * w2_speed(p, m.vehicle_speed_kmh) * motor_regen_capability_nm(p, g, m.motor_speed_rad_s)
+    )
     if m.motor_speed_rad_s > 0.0:
         expected = min(expected, m.charge_limit_w / m.motor_speed_rad_s)
     else:
@@ -417,23 +429,49 @@ def test_w2_is_non_decreasing_in_speed_and_within_0_1(a, b):
     assert 0.0 <= w2_speed(P, lo) <= w2_speed(P, hi) <= 1.0
 
 
-@pytest.mark.parametrize("soc, expected", [
-    (0.0, 1.0), (60.0, 1.0), (80.0, 1.0), (82.5, 0.75), (85.0, 0.5), (87.5, 0.25), (90.0, 0.0), (100.0, 0.0),
-])
+@pytest.mark.parametrize(
+    "soc, expected",
+    [
+        (0.0, 1.0),
+        (60.0, 1.0),
+        (80.0, 1.0),
+        (82.5, 0.75),
+        (85.0, 0.5),
+        (87.5, 0.25),
+        (90.0, 0.0),
+        (100.0, 0.0),
+    ],
+)
 def test_w1_values(soc, expected):
     assert w1_soc(P, soc) == pytest.approx(expected, rel=1e-12, abs=0.0)
 
 
-@pytest.mark.parametrize("speed, expected", [
-    (0.0, 0.0), (5.0, 0.0), (10.0, 0.0), (12.5, 0.25), (15.0, 0.5), (17.5, 0.75), (20.0, 1.0), (120.0, 1.0),
-])
+@pytest.mark.parametrize(
+    "speed, expected",
+    [
+        (0.0, 0.0),
+        (5.0, 0.0),
+        (10.0, 0.0),
+        (12.5, 0.25),
+        (15.0, 0.5),
+        (17.5, 0.75),
+        (20.0, 1.0),
+        (120.0, 1.0),
+    ],
+)
 def test_w2_values(speed, expected):
     assert w2_speed(P, speed) == pytest.approx(expected, rel=1e-12, abs=0.0)
 
 
-@pytest.mark.parametrize("weight, breakpoint", [
-    (w1_soc, 80.0), (w1_soc, 90.0), (w2_speed, 10.0), (w2_speed, 20.0),
-])
+@pytest.mark.parametrize(
+    "weight, breakpoint",
+    [
+        (w1_soc, 80.0),
+        (w1_soc, 90.0),
+        (w2_speed, 10.0),
+        (w2_speed, 20.0),
+    ],
+)
 def test_weights_are_continuous_at_the_breakpoints(weight, breakpoint):
     # the slope is 1/10 per unit, so 1e-9 away the weight moves by 1e-10
     at = weight(P, breakpoint)
@@ -442,8 +480,9 @@ def test_weights_are_continuous_at_the_breakpoints(weight, breakpoint):
         assert weight(P, x) == pytest.approx(at, abs=1e-9)
 
 
-@pytest.mark.parametrize("field", ["master_cylinder_bar", "vehicle_speed_kmh", "motor_speed_rad_s",
-                                   "cvt_ratio", "soc_pct", "charge_limit_w"])
+@pytest.mark.parametrize(
+    "field", ["master_cylinder_bar", "vehicle_speed_kmh", "motor_speed_rad_s", "cvt_ratio", "soc_pct", "charge_limit_w"]
+)
 @pytest.mark.parametrize("bad", [math.nan, math.inf])
 def test_non_finite_measurement_gives_no_regen_and_keeps_friction(field, bad):
     params, geom = car("yeo2002_10kw")

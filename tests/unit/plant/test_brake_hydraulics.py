@@ -42,7 +42,7 @@ def _run(plant: Plant, state: PlantState, inputs: PlantInputs, steps: int) -> li
 
 def _gas_bar_per_cm3(acc, p_bar: float) -> float:
     """dp/dV of the isothermal gas (p V_gas = p0 V0): p^2 / (p0 V0), in bar per cm3 of stored fluid."""
-    return p_bar ** 2 / (acc.precharge_bar * acc.gas_volume_l * 1e3)
+    return p_bar**2 / (acc.precharge_bar * acc.gas_volume_l * 1e3)
 
 
 def _first_crossing_s(states: list[PlantState], field: str, level: float) -> float:
@@ -98,9 +98,12 @@ def test_pump_hysteresis_holds_accumulator_band_while_valve_cycles(params):
     for k in range(round(duration_s / DT)):
         supply = state.accumulator_bar
         on = (k // steps_per_half) % 2 == 1  # 0 bar for 2 s, then 40 bar for 2 s, ...
-        state = plant.step(state, PlantInputs(front_valve_active=True,
-                                              front_pressure_command_bar=command if on else 0.0,
-                                              pump_on=pump(supply)))
+        state = plant.step(
+            state,
+            PlantInputs(
+                front_valve_active=True, front_pressure_command_bar=command if on else 0.0, pump_on=pump(supply)
+            ),
+        )
         # the valve output never above its supply over the step, nor above the accumulator it leaves
         assert state.front_bar <= supply, (k, state.front_bar, supply)
         assert state.front_bar <= state.accumulator_bar, (k, state.front_bar, state.accumulator_bar)
@@ -170,8 +173,12 @@ def test_reducing_valve_pure_lag_is_exact_discrete_solution(params):
     fast = _with(params, "reducing_valve", rate_limit_bar_s=1e9)
     tau, target = params.reducing_valve.lag_s, 10.0
     plant = Plant(fast, DT)
-    states = _run(plant, plant.initial_state(SOC_PCT), PlantInputs(front_valve_active=True,
-                                                                     front_pressure_command_bar=target), 200)
+    states = _run(
+        plant,
+        plant.initial_state(SOC_PCT),
+        PlantInputs(front_valve_active=True, front_pressure_command_bar=target),
+        200,
+    )
     # the lag is the exact solution of a held input, so p_k = 10 (1 - exp(-k dt / tau)) up to rounding
     for k, s in enumerate(states, start=1):
         assert s.front_bar == pytest.approx(target * (1.0 - math.exp(-k * DT / tau)), rel=1e-9), k
@@ -182,8 +189,12 @@ def test_reducing_valve_pure_lag_is_exact_discrete_solution(params):
 def test_reducing_valve_rate_limit_then_lag(params):
     plant = Plant(params, DT)
     rate, tau, target = params.reducing_valve.rate_limit_bar_s, params.reducing_valve.lag_s, 50.0
-    states = _run(plant, plant.initial_state(SOC_PCT), PlantInputs(front_valve_active=True,
-                                                                     front_pressure_command_bar=target), 500)
+    states = _run(
+        plant,
+        plant.initial_state(SOC_PCT),
+        PlantInputs(front_valve_active=True, front_pressure_command_bar=target),
+        500,
+    )
     # The lag alone would ask 50 * (1 - e^-0.05) = 2.4 bar in the first step; the limit allows
     # 500 bar/s * 1 ms = 0.5 bar. The limit binds while (50 - p) * 0.049 > 0.5, i.e. up to p = 39.75,
     # so at 10 ms the pressure is exactly 10 * 0.5 = 5 bar (the lag alone: 50 (1 - e^-0.5) = 19.7 bar).
@@ -219,8 +230,9 @@ def test_rear_pressure_cascades_behind_master_cylinder(params):
     at_15ms = states[14]
     assert 0.0 < at_15ms.rear_bar < at_15ms.master_cylinder_bar
     assert all(s.rear_bar <= s.master_cylinder_bar for s in states)
-    assert (_first_crossing_s(states, "rear_bar", 0.632 * static)
-            > _first_crossing_s(states, "master_cylinder_bar", 0.632 * static))
+    assert _first_crossing_s(states, "rear_bar", 0.632 * static) > _first_crossing_s(
+        states, "master_cylinder_bar", 0.632 * static
+    )
     # after 0.5 s = 33 tau of the slower lag the residue is ~1e-14: 0.1 % is just the test's margin
     assert states[-1].rear_bar == pytest.approx(static, rel=1e-3)
 
@@ -244,8 +256,12 @@ def test_front_pass_through_and_stroke_simulator(params, force):
 
     # valve active, command 0 (the paper's "front pressure zero"): the front stays at zero while the
     # master cylinder and rear build up and the stroke simulator takes the master cylinder's fluid
-    regen_run = _run(plant, start, PlantInputs(brake_pedal_force_n=force, front_valve_active=True,
-                                               front_pressure_command_bar=0.0), 500)
+    regen_run = _run(
+        plant,
+        start,
+        PlantInputs(brake_pedal_force_n=force, front_valve_active=True, front_pressure_command_bar=0.0),
+        500,
+    )
     for s in regen_run:
         assert s.front_bar == 0.0 and s.front_brake_torque_nm == 0.0
         assert signals(params, s)["simulator_cm3"] > 0.0
@@ -269,8 +285,12 @@ def test_front_pass_through_and_stroke_simulator(params, force):
 def test_axle_torque_by_hand(params):
     wb = params.wheel_brakes
     area, mu, radius = 2.4e-3, 0.38, 0.10  # configs/vehicle/yeo2002_10kw.yaml
-    assert (wb.front_cylinder_area_m2, wb.rear_cylinder_area_m2, wb.pad_friction_coefficient,
-            wb.effective_radius_m) == (area, area, mu, radius)
+    assert (
+        wb.front_cylinder_area_m2,
+        wb.rear_cylinder_area_m2,
+        wb.pad_friction_coefficient,
+        wb.effective_radius_m,
+    ) == (area, area, mu, radius)
     # 2 wheels x P A mu x 2 faces x r: 10 bar = 1e6 Pa -> 2 * 1e6 * 2.4e-3 * 0.38 * 2 * 0.10 = 364.8 N m
     assert wheel_brakes.axle_torque_nm(wb, 10.0, front=True) == pytest.approx(364.8, rel=1e-12)
     for p_bar in (0.0, 1.0, 10.0, 37.5, 150.0):
@@ -284,9 +304,12 @@ def test_plant_brake_torque_at_settled_pressure(params):
     plant = Plant(params, DT)
     # front held at 10 bar by the valve, rear from a 40 N pedal; 0.5 s is 25 valve and 40 line lags,
     # so the two ends of the step's trapezoid agree to ~1e-10 and the torque is that of the pressure
-    states = _run(plant, plant.initial_state(SOC_PCT),
-                  PlantInputs(brake_pedal_force_n=40.0, front_valve_active=True, front_pressure_command_bar=10.0),
-                  500)
+    states = _run(
+        plant,
+        plant.initial_state(SOC_PCT),
+        PlantInputs(brake_pedal_force_n=40.0, front_valve_active=True, front_pressure_command_bar=10.0),
+        500,
+    )
     end = states[-1]
     assert end.front_bar == pytest.approx(10.0, rel=1e-9)
     assert end.front_brake_torque_nm == pytest.approx(364.8, rel=1e-9)
@@ -300,7 +323,7 @@ def test_plant_brake_torque_at_settled_pressure(params):
 
 def test_master_cylinder_static_map(params):
     mc = params.master_cylinder
-    area = math.pi * 0.0222 ** 2 / 4  # 22.2 mm bore: 3.871 cm2
+    area = math.pi * 0.0222**2 / 4  # 22.2 mm bore: 3.871 cm2
     assert mc.area_m2 == pytest.approx(area, rel=1e-12)
     runout_pedal = mc.booster_runout_input_n / mc.pedal_ratio  # 1500 N / 3.5 = 428.6 N at the pedal
     preload_pedal = mc.return_spring_n / (mc.pedal_ratio * mc.booster_assist_ratio)  # 40 / 21 = 1.905 N
@@ -334,7 +357,7 @@ def test_master_cylinder_static_map(params):
 
 def test_stroke_simulator_two_springs_and_stop(params):
     sp = params.stroke_simulator
-    area_mm2 = math.pi * 20.0 ** 2 / 4  # 20 mm piston: 314.16 mm2
+    area_mm2 = math.pi * 20.0**2 / 4  # 20 mm piston: 314.16 mm2
     assert sp.preload_n == 0.0
 
     def volume(p_bar):
@@ -347,12 +370,18 @@ def test_stroke_simulator_two_springs_and_stop(params):
     engage_bar = sp.spring1_n_mm * sp.spring2_gap_mm / area_mm2 * 10.0
     assert engage_bar == pytest.approx(9.979, abs=1e-3)
     # dV/dP = A^2 / k per N/mm2 -> A^2 / k * 0.1 mm3/bar: 0.179 cm3/bar on spring 1, 0.0333 on both
-    soft = area_mm2 ** 2 / sp.spring1_n_mm * 0.1 * 1e-3
-    stiff = area_mm2 ** 2 / (sp.spring1_n_mm + sp.spring2_n_mm) * 0.1 * 1e-3
+    soft = area_mm2**2 / sp.spring1_n_mm * 0.1 * 1e-3
+    stiff = area_mm2**2 / (sp.spring1_n_mm + sp.spring2_n_mm) * 0.1 * 1e-3
     # end stop at 20 mm: 6.28 cm3, reached at (55 * 5.7 + 296 * 14.3) N / 314.16 mm2 = 144.7 bar
     cap_cm3 = sp.max_travel_mm * area_mm2 * 1e-3
-    stop_bar = (sp.spring1_n_mm * sp.spring2_gap_mm
-                + (sp.spring1_n_mm + sp.spring2_n_mm) * (sp.max_travel_mm - sp.spring2_gap_mm)) / area_mm2 * 10.0
+    stop_bar = (
+        (
+            sp.spring1_n_mm * sp.spring2_gap_mm
+            + (sp.spring1_n_mm + sp.spring2_n_mm) * (sp.max_travel_mm - sp.spring2_gap_mm)
+        )
+        / area_mm2
+        * 10.0
+    )
     assert stop_bar == pytest.approx(144.71, abs=0.01)
 
     assert volume(0.0) == 0.0

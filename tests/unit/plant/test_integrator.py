@@ -37,8 +37,14 @@ def _closed_loop_with_blocks(cfg, method: str, seconds: float = 60.0):
     ends = []
     for k in range(int(seconds * 1000)):
         t = k * 1e-3
-        ds, pedals = driver.step(cfg.driver, ds, sched.preview(t, cfg.driver.preview_s),
-                                 sched.accel_at(t + cfg.driver.preview_s), state.speed_mps, 1e-3)
+        ds, pedals = driver.step(
+            cfg.driver,
+            ds,
+            sched.preview(t, cfg.driver.preview_s),
+            sched.accel_at(t + cfg.driver.preview_s),
+            state.speed_mps,
+            1e-3,
+        )
         state = plant.step(state, PlantInputs(pedals.accelerator, pedals.brake_force_n))
         if (k + 1) % BLOCK == 0:
             ends.append((state.speed_mps, state.ratio, state.soc, state.distance_m))
@@ -52,8 +58,14 @@ def test_sixty_seconds_of_udds_match_solve_ivp(car10, method):
     y = list(start[0])
     ref = []
     for h in held:
-        sol = solve_ivp(lambda _t, s, h=h: f(s[0], s[1], s[2], h), (0.0, BLOCK * 1e-3), y, method="RK45",
-                        rtol=1e-9, atol=[1e-9, 1e-10, 1e-12, 1e-9])
+        sol = solve_ivp(
+            lambda _t, s, h=h: f(s[0], s[1], s[2], h),
+            (0.0, BLOCK * 1e-3),
+            y,
+            method="RK45",
+            rtol=1e-9,
+            atol=[1e-9, 1e-10, 1e-12, 1e-9],
+        )
         y = list(sol.y[:, -1])
         y[0] = max(y[0], 0.0)
         ref.append(y)
@@ -73,11 +85,18 @@ def test_compiled_rhs_equals_the_block_modules(car10, car30):
         fast = compiled_derivatives(cfg.plant)
         for _ in range(2000):
             locked = rng.random() < 0.8
-            h = MechInputs(rng.uniform(-80, 200), rng.choice([0.0, 0.18]) if locked else 0.0,
-                           rng.choice([0.0, rng.uniform(-150, 150)]), None if locked else 83.8,
-                           rng.uniform(0, 3000), rng.uniform(0.3, 2.6), *(lambda g: (np.sin(g), np.cos(g)))(
-                               rng.uniform(-0.1, 0.1)), rng.uniform(260, 310), rng.uniform(0.3, 0.6),
-                           rng.uniform(0, 500))
+            h = MechInputs(
+                rng.uniform(-80, 200),
+                rng.choice([0.0, 0.18]) if locked else 0.0,
+                rng.choice([0.0, rng.uniform(-150, 150)]),
+                None if locked else 83.8,
+                rng.uniform(0, 3000),
+                rng.uniform(0.3, 2.6),
+                *(lambda g: (np.sin(g), np.cos(g)))(rng.uniform(-0.1, 0.1)),
+                rng.uniform(260, 310),
+                rng.uniform(0.3, 0.6),
+                rng.uniform(0, 500),
+            )
             args = (rng.choice([0.0, rng.uniform(0, 40)]), rng.uniform(0.455, 2.47), rng.uniform(0.2, 0.9))
             got = fast(*args, h)
             want = reference_derivatives(cfg.plant, *args, h)

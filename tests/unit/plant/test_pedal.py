@@ -23,16 +23,17 @@ def params():
 
 def _ideal(params):
     """The rear pressure scaled by axle load: the rear P-V breakpoints land off the front ones."""
-    return dataclasses.replace(params, wheel_brakes=dataclasses.replace(params.wheel_brakes,
-                                                                        ideal_distribution=True))
+    return dataclasses.replace(params, wheel_brakes=dataclasses.replace(params.wheel_brakes, ideal_distribution=True))
 
 
 def _pressurising_forces(params, valve_active: bool) -> np.ndarray:
     """Pedal forces from just above the port closing force to the one that fills every volume."""
-    curve_top = pedal.pedal_force_from_travel_n(params, [pedal.travel_at_pressure_mm(params, 1e4, valve_active)],
-                                                valve_active)[0]
-    f_close = pedal.pedal_force_from_travel_n(params, [pedal.travel_at_pressure_mm(params, 0.0, valve_active)],
-                                              valve_active)[0]
+    curve_top = pedal.pedal_force_from_travel_n(
+        params, [pedal.travel_at_pressure_mm(params, 1e4, valve_active)], valve_active
+    )[0]
+    f_close = pedal.pedal_force_from_travel_n(
+        params, [pedal.travel_at_pressure_mm(params, 0.0, valve_active)], valve_active
+    )[0]
     return np.linspace(f_close * 1.01, curve_top * 0.999, 997)
 
 
@@ -84,8 +85,7 @@ def test_fraction_one_is_the_travel_at_the_simulators_end_stop(params):
     assert stroke_simulator.travel_mm(sim, end_bar * 0.99) < sim.max_travel_mm
     full = pedal.full_travel_mm(params)
     assert full == pytest.approx(pedal.travel_at_pressure_mm(params, end_bar))
-    np.testing.assert_allclose(pedal.travel_from_fraction_mm(params, np.array([0.0, 0.5, 1.0])),
-                               [0.0, full / 2, full])
+    np.testing.assert_allclose(pedal.travel_from_fraction_mm(params, np.array([0.0, 0.5, 1.0])), [0.0, full / 2, full])
     # the full pedal is reachable: it maps to the force that builds the end-stop pressure
     f_full = pedal.pedal_force_from_travel_n(params, np.array([full]))[0]
     assert static_pressure_bar(params.master_cylinder, f_full) == pytest.approx(end_bar, rel=1e-9)

@@ -40,8 +40,10 @@ def test_battery_current_and_efficiency(car10):
     ic = battery.current_a(ocv, rc, -10_000.0)
     assert ic < 0 and battery.efficiency(ocv, rc, ic) < 1.0
     # Fig. 9: charging gets less efficient toward full charge (R_charge rises)
-    eff = [battery.efficiency(bp.ocv(s), bp.r_chg(s), battery.current_a(bp.ocv(s), bp.r_chg(s), -10e3))
-           for s in (0.5, 0.8, 0.9)]
+    eff = [
+        battery.efficiency(bp.ocv(s), bp.r_chg(s), battery.current_a(bp.ocv(s), bp.r_chg(s), -10e3))
+        for s in (0.5, 0.8, 0.9)
+    ]
     assert eff[0] > eff[1] > eff[2]
     # eq. (9): SOC rate is cell power over full-charge energy
     assert battery.soc_rate_per_s(bp, ocv, i) == pytest.approx(-ocv * i / (1.5 * 3.6e6))
@@ -63,8 +65,13 @@ def test_plant_battery_table_agrees_with_the_module(car10):
     bp = car10.plant.battery
     for soc in np.linspace(0.0, 1.0, 397):
         got = plant._battery_at(float(soc))
-        want = (bp.ocv(soc), bp.r_dis(soc), bp.r_chg(soc), battery.charge_limit_w(bp, soc),
-                battery.discharge_limit_w(bp, soc))
+        want = (
+            bp.ocv(soc),
+            bp.r_dis(soc),
+            bp.r_chg(soc),
+            battery.charge_limit_w(bp, soc),
+            battery.discharge_limit_w(bp, soc),
+        )
         assert got[:3] == pytest.approx(want[:3], rel=1e-9)
         assert got[3:] == pytest.approx(want[3:], rel=2e-3, abs=1.0)  # W, tabulated at 0.05 % SOC
 
@@ -94,8 +101,9 @@ def test_regen_request_is_limited_by_motor_and_battery(car10, car30):
         s = plant.initial_state(60.0, speed_mps=15.0, ratio=1.0)
         w = 1.0 * cfg.plant.vehicle.final_drive_ratio / cfg.plant.vehicle.tyre_radius_m * 15.0
         s1 = plant.step(s, PlantInputs(regen_torque_request_nm=1e4))
-        assert s1.regen_torque_nm == pytest.approx(min(motor.available_torque_nm(cfg.plant.motor, w),
-                                                       s1.charge_limit_w / w), rel=1e-3)
+        assert s1.regen_torque_nm == pytest.approx(
+            min(motor.available_torque_nm(cfg.plant.motor, w), s1.charge_limit_w / w), rel=1e-3
+        )
         assert s1.motor_torque_nm == pytest.approx(-s1.regen_torque_nm)
         assert s1.battery_power_w < 0  # charging
         assert -s1.battery_power_w <= s1.charge_limit_w
@@ -135,7 +143,8 @@ def test_cvt_desired_ratio_eq11_and_shift_dynamics(car10):
     cp, vp = car10.plant.cvt, car10.plant.vehicle
     w_d = 2000 * engine.RPM
     assert cvt.desired_ratio(cp, w_d, 15.0, vp.tyre_radius_m, vp.final_drive_ratio) == pytest.approx(
-        0.279 * w_d / (5.763 * 15.0))
+        0.279 * w_d / (5.763 * 15.0)
+    )
     assert cvt.desired_ratio(cp, w_d, 0.0, 0.279, 5.763) == 2.47  # standstill: low end
     assert cvt.desired_ratio(cp, w_d, 60.0, 0.279, 5.763) == 0.455  # clipped to overdrive
     # eq. (10): the shift rate scales with primary speed, and a belt does not shift at standstill
@@ -161,8 +170,9 @@ def test_udds_powertrain_signals_stay_physical(car10, udds10):
     # charge-sustaining: SOC ends within 3 % of the start
     assert abs(tr.final.soc * 100 - car10.soc_initial_pct) < 3.0
     sig = signals(car10.plant, tr.final)
-    assert sig["battery_voltage_v"] == pytest.approx(tr.final.battery_ocv_v - tr.final.battery_current_a
-                                                     * tr.final.battery_r_ohm)
+    assert sig["battery_voltage_v"] == pytest.approx(
+        tr.final.battery_ocv_v - tr.final.battery_current_a * tr.final.battery_r_ohm
+    )
 
 
 def test_plant_rejects_bad_step_and_integrator(car10):

@@ -37,7 +37,7 @@ class RigDeviceContract:
         # The contract below is vacuous if the output never changes.
         out = _run(self.make(), self.inputs())
         assert len(out) >= 30
-        for third in (out[: len(out) // 3], out[len(out) // 3: 2 * len(out) // 3], out[2 * len(out) // 3:]):
+        for third in (out[: len(out) // 3], out[len(out) // 3 : 2 * len(out) // 3], out[2 * len(out) // 3 :]):
             assert len(set(third)) > 1
 
     def test_deterministic(self):
@@ -77,9 +77,9 @@ class RigDeviceContract:
         n = len(u) // 3
         _run(device, u[:n])
         device.inject(fault)
-        _run(device, u[n: 2 * n])
+        _run(device, u[n : 2 * n])
         device.inject(None)
-        assert _run(device, u[2 * n:]) == _run(self.make(), u)[2 * n:]
+        assert _run(device, u[2 * n :]) == _run(self.make(), u)[2 * n :]
 
     def test_stats_count_steps_and_fault_steps(self):
         device, u = self.make(), self.inputs()
@@ -117,8 +117,9 @@ class TestPressureSensor(RigDeviceContract):
 
     def test_resolution_is_the_range_over_the_codes(self):
         assert PressureSensor().resolution_bar == pytest.approx(250.0 / 4095.0, rel=1e-15)
-        assert PressureSensor(PressureSensorParams(range_min_bar=-10.0, range_max_bar=10.0, adc_bits=8)
-                              ).resolution_bar == pytest.approx(20.0 / 255.0, rel=1e-15)
+        assert PressureSensor(
+            PressureSensorParams(range_min_bar=-10.0, range_max_bar=10.0, adc_bits=8)
+        ).resolution_bar == pytest.approx(20.0 / 255.0, rel=1e-15)
 
     @pytest.mark.parametrize("dt_s", [1e-3, 1e-4, 2.5e-5])
     def test_step_response_reaches_63_percent_at_the_lag(self, dt_s):
@@ -146,7 +147,7 @@ class TestPressureSensor(RigDeviceContract):
         samples = [sensor.step(50.0, DT) for _ in range(10_000)]
         # Rounding to a code adds a near-uniform error of variance resolution^2 / 12 on top of the Gaussian
         # noise (accurate here: the noise std, 0.82 codes, is large enough to spread the error over a code).
-        expected = math.sqrt(0.05 ** 2 + sensor.resolution_bar ** 2 / 12.0)
+        expected = math.sqrt(0.05**2 + sensor.resolution_bar**2 / 12.0)
         assert statistics.pstdev(samples) == pytest.approx(expected, abs=0.005)
         assert statistics.fmean(samples) == pytest.approx(50.0, abs=0.005)
 
@@ -190,16 +191,19 @@ class TestPressureSensor(RigDeviceContract):
         with pytest.raises(ValueError, match="true_pressure_bar"):
             PressureSensor().step(true_bar, DT)
 
-    @pytest.mark.parametrize("field, value", [
-        ("range_max_bar", 0.0),  # not above range_min_bar
-        ("range_min_bar", math.nan),
-        ("adc_bits", 0),
-        ("adc_bits", 12.0),
-        ("adc_bits", 25),
-        ("lag_s", -0.001),
-        ("noise_std_bar", -0.01),
-        ("noise_std_bar", math.inf),
-    ])
+    @pytest.mark.parametrize(
+        "field, value",
+        [
+            ("range_max_bar", 0.0),  # not above range_min_bar
+            ("range_min_bar", math.nan),
+            ("adc_bits", 0),
+            ("adc_bits", 12.0),
+            ("adc_bits", 25),
+            ("lag_s", -0.001),
+            ("noise_std_bar", -0.01),
+            ("noise_std_bar", math.inf),
+        ],
+    )
     def test_invalid_params_name_the_field(self, field, value):
         with pytest.raises(ValueError, match=field):
             PressureSensorParams(**{field: value})
@@ -230,8 +234,9 @@ class TestReducingValveDriver(RigDeviceContract):
     def open_circuit_output(self, step_inputs: tuple) -> object:
         return ValveCommand(False, step_inputs[3])
 
-    @pytest.mark.parametrize("request_bar, pressure_bar", [(30.0, 30.0), (0.0, 0.0), (-5.0, 0.0), (250.0, 250.0),
-                                                           (400.0, 250.0)])
+    @pytest.mark.parametrize(
+        "request_bar, pressure_bar", [(30.0, 30.0), (0.0, 0.0), (-5.0, 0.0), (250.0, 250.0), (400.0, 250.0)]
+    )
     def test_healthy_regulation_passes_the_clipped_request(self, request_bar, pressure_bar):
         assert ReducingValveDriver().step(request_bar, True, True, 40.0, DT) == ValveCommand(True, pressure_bar)
 
@@ -326,8 +331,9 @@ class TestPumpDriver(RigDeviceContract):
         assert [pump.step(p, DT) for p in (110.0, 100.0, 120.0)] == [True, True, True]
         assert [pump.step(p, DT) for p in (120.5, 120.0, 100.0, 110.0)] == [False, False, False, False]
 
-    @pytest.mark.parametrize("first_bar, on", [(50.0, True), (110.0, True), (119.9, True), (120.0, False),
-                                               (125.0, False)])
+    @pytest.mark.parametrize(
+        "first_bar, on", [(50.0, True), (110.0, True), (119.9, True), (120.0, False), (125.0, False)]
+    )
     def test_power_on_runs_below_the_off_threshold(self, first_bar, on):
         assert PumpDriver().step(first_bar, DT) is on
 
@@ -356,13 +362,16 @@ class TestPumpDriver(RigDeviceContract):
         with pytest.raises(ValueError, match="Offset"):
             PumpDriver().inject(Offset(2.0))
 
-    @pytest.mark.parametrize("changes, field", [
-        ({"on_below_bar": 120.0}, "on_below_bar"),
-        ({"on_below_bar": 130.0}, "on_below_bar"),
-        ({"on_below_bar": -1.0}, "on_below_bar"),
-        ({"off_above_bar": math.nan}, "off_above_bar"),
-        ({"off_above_bar": True}, "off_above_bar"),
-    ])
+    @pytest.mark.parametrize(
+        "changes, field",
+        [
+            ({"on_below_bar": 120.0}, "on_below_bar"),
+            ({"on_below_bar": 130.0}, "on_below_bar"),
+            ({"on_below_bar": -1.0}, "on_below_bar"),
+            ({"off_above_bar": math.nan}, "off_above_bar"),
+            ({"off_above_bar": True}, "off_above_bar"),
+        ],
+    )
     def test_invalid_params_name_the_field(self, changes, field):
         with pytest.raises(ValueError, match=field):
             PumpDriverParams(**changes)

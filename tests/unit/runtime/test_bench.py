@@ -61,6 +61,7 @@ def make_core(car10, bench_cfg, codec, settings, ports):
 @pytest.fixture
 def node(settings, codec, ports):
     """Another real node on the bench's channel; make(inputs, monitor) opens one."""
+
     def make(inputs=(), monitor=()):
         port = CanPort(open_bus(settings), codec, inputs, "TEST", monitor=monitor)
         ports.append(port)
@@ -95,10 +96,15 @@ class ScriptedBcu:
             if msg.arbitration_id == self._sensor_id:
                 break
         counter = self.port.codec.decode(msg.arbitration_id, msg.data).counter
-        self.port.send_fields("BCU_BrakeCmd", {"echo_counter": (counter + self.echo_offset) % 16,
-                                               "regen_torque_nm": self.regen_nm,
-                                               "front_pressure_bar": self.pressure_bar,
-                                               "regulate": self.regulate})
+        self.port.send_fields(
+            "BCU_BrakeCmd",
+            {
+                "echo_counter": (counter + self.echo_offset) % 16,
+                "regen_torque_nm": self.regen_nm,
+                "front_pressure_bar": self.pressure_bar,
+                "regulate": self.regulate,
+            },
+        )
 
 
 @pytest.fixture
@@ -319,7 +325,7 @@ def test_pressure_trace_drives_the_master_cylinder_and_the_car_coasts(make_core)
     assert braked.state.master_cylinder_bar == 6.0  # the trace's last value, held
     assert coasting.state.master_cylinder_bar == 0.0 and coasting.state.front_brake_torque_nm == 0.0
     assert braked.tracking.n == 0 and braked.target_mps == 0.0  # no schedule, nothing to track
-    m_eff = p.vehicle.mass_kg + p.vehicle.wheel_inertia_kg_m2 / p.vehicle.tyre_radius_m ** 2
+    m_eff = p.vehicle.mass_kg + p.vehicle.wheel_inertia_kg_m2 / p.vehicle.tyre_radius_m**2
     dv_friction = impulse_nm_s / p.vehicle.tyre_radius_m / m_eff
     assert dv_friction > 1.0  # m/s: a real brake application
     # 5 %: road load and powertrain drag differ between the twins as their speeds part

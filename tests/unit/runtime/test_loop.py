@@ -16,7 +16,7 @@ from hil.io.record.schema import COLUMNS
 from hil.runtime import links, loop
 from hil.runtime.bench import BenchCore
 
-PERIOD_S = 2.0 ** -10  # ~1 ms, a binary fraction: start + k * period is exact in floating point
+PERIOD_S = 2.0**-10  # ~1 ms, a binary fraction: start + k * period is exact in floating point
 
 
 @pytest.fixture
@@ -32,8 +32,7 @@ def rig(car10, bench_cfg, codec):
         link = None
         try:
             if bcu:
-                link = links.open_link(links.LinkRequest(settings, car10, "yeo2002_10kw", "I", clock, bench_cfg,
-                                                         codec))
+                link = links.open_link(links.LinkRequest(settings, car10, "yeo2002_10kw", "I", clock, bench_cfg, codec))
         finally:
             opened.append((port, link))
         return BenchCore(car10, bench_cfg, port, schedule, 60.0), link
@@ -49,7 +48,7 @@ def rig(car10, bench_cfg, codec):
 
 
 def test_ticker_deadlines_are_absolute_and_never_early():
-    t = loop.Ticker(PERIOD_S, max_catchup=10 ** 6)  # no period given up, however late a wake-up
+    t = loop.Ticker(PERIOD_S, max_catchup=10**6)  # no period given up, however late a wake-up
     n = 50
     for _ in range(n):
         wake, behind = t.wait()
@@ -224,8 +223,10 @@ def test_stop_from_a_timer_ends_an_endless_realtime_run(rig, bench_cfg):
     core, _ = rig(bcu=False)
     stop = threading.Event()
     result = {}
-    worker = threading.Thread(target=lambda: result.update(
-        timing=loop.run_realtime(core, None, bench_cfg.realtime, stop=stop, speed=10.0)), daemon=True)
+    worker = threading.Thread(
+        target=lambda: result.update(timing=loop.run_realtime(core, None, bench_cfg.realtime, stop=stop, speed=10.0)),
+        daemon=True,
+    )
     timer = threading.Timer(0.1, stop.set)
     worker.start()
     timer.start()
@@ -247,15 +248,26 @@ def test_stop_from_a_timer_ends_an_endless_realtime_run(rig, bench_cfg):
 def test_report_quantiles_of_a_known_lateness():
     values = [float(k) for k in range(1001)]  # 0..1000 us
     shuffled = values[500:] + values[:500][::-1]  # report() sorts
-    timing = loop.Timing("realtime", steps=1001, cycles=101, wall_s=2.0, lateness_us=array("d", shuffled),
-                         overruns=3, catchup_steps=2, skipped_steps=7)
+    timing = loop.Timing(
+        "realtime",
+        steps=1001,
+        cycles=101,
+        wall_s=2.0,
+        lateness_us=array("d", shuffled),
+        overruns=3,
+        catchup_steps=2,
+        skipped_steps=7,
+    )
     r = timing.report(4.0)
     # nearest rank on 1001 values: index round(p * 1000)
     assert (r["lateness_median_us"], r["lateness_p99_us"], r["lateness_p999_us"], r["lateness_max_us"]) == (
-        500.0, 990.0, 999.0, 1000.0)
+        500.0,
+        990.0,
+        999.0,
+        1000.0,
+    )
     assert r["real_time_factor"] == 2.0  # 4 s simulated in 2 s
-    assert (r["steps"], r["can_cycles"], r["overruns"], r["catchup_steps"], r["skipped_steps"]) == (
-        1001, 101, 3, 2, 7)
+    assert (r["steps"], r["can_cycles"], r["overruns"], r["catchup_steps"], r["skipped_steps"]) == (1001, 101, 3, 2, 7)
 
 
 def test_report_rounds_to_a_tenth_and_handles_no_samples():

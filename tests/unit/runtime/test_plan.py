@@ -14,9 +14,15 @@ from hil.runtime.plan import SCENARIO_DIR, load_scenario_ref, plan, scenario_pat
 BENCH = load_bench(CONFIG_DIR / "bench" / "embedded.yaml")
 
 
-@pytest.mark.parametrize("ref, expected", [
-    ("udds", "udds.yaml"), ("paper.yaml", "paper.yaml"), ("cycles/us06_30kw_I", "cycles/us06_30kw_I.yaml"),
-    ("cycles/us06_30kw_I.yaml", "cycles/us06_30kw_I.yaml")])
+@pytest.mark.parametrize(
+    "ref, expected",
+    [
+        ("udds", "udds.yaml"),
+        ("paper.yaml", "paper.yaml"),
+        ("cycles/us06_30kw_I", "cycles/us06_30kw_I.yaml"),
+        ("cycles/us06_30kw_I.yaml", "cycles/us06_30kw_I.yaml"),
+    ],
+)
 def test_names_resolve_under_configs_scenarios_from_any_directory(ref, expected, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert scenario_path(ref) == SCENARIO_DIR / expected

@@ -11,10 +11,15 @@ from hil.io.record.schema import COLUMNS, SUMMARY_KEYS
 from hil.plant.plant import Plant
 from hil.runtime.summary import energy, judge, scenario_rows
 
-CRITERIA = parse_criteria([
-    {"name": "soc_higher", "summary": "soc_end", "compare": {"run": "other", "relation": "gt"}},
-    {"name": "regen_small", "signal": "regen_torque_nm", "stat": "max", "max": 5.0},
-], "test.yaml", COLUMNS, SUMMARY_KEYS)
+CRITERIA = parse_criteria(
+    [
+        {"name": "soc_higher", "summary": "soc_end", "compare": {"run": "other", "relation": "gt"}},
+        {"name": "regen_small", "signal": "regen_torque_nm", "stat": "max", "max": 5.0},
+    ],
+    "test.yaml",
+    COLUMNS,
+    SUMMARY_KEYS,
+)
 
 
 def _signals(regen_max: float) -> dict[str, np.ndarray]:
@@ -23,12 +28,30 @@ def _signals(regen_max: float) -> dict[str, np.ndarray]:
 
 
 def test_energy_of_a_plant_state_in_its_units(car10):
-    s = Plant(car10.plant).initial_state(60.0)._replace(
-        distance_m=1500.0, traction_j=7200.0, friction_braking_j=1800.0, powertrain_braking_j=1800.0,
-        regen_battery_j=900.0, fuel_g=12.5, soc=0.61)
-    assert energy(s) == pytest.approx({"distance_km": 1.5, "traction_energy_wh": 2.0, "braking_energy_wh": 1.0,
-                                       "regen_energy_wh": 0.25, "friction_energy_wh": 0.5, "fuel_g": 12.5,
-                                       "soc_end": 61.0})
+    s = (
+        Plant(car10.plant)
+        .initial_state(60.0)
+        ._replace(
+            distance_m=1500.0,
+            traction_j=7200.0,
+            friction_braking_j=1800.0,
+            powertrain_braking_j=1800.0,
+            regen_battery_j=900.0,
+            fuel_g=12.5,
+            soc=0.61,
+        )
+    )
+    assert energy(s) == pytest.approx(
+        {
+            "distance_km": 1.5,
+            "traction_energy_wh": 2.0,
+            "braking_energy_wh": 1.0,
+            "regen_energy_wh": 0.25,
+            "friction_energy_wh": 0.5,
+            "fuel_g": 12.5,
+            "soc_end": 61.0,
+        }
+    )
 
 
 def test_without_the_other_run_a_compare_is_left_open_and_the_rest_judged():

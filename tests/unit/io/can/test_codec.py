@@ -17,8 +17,7 @@ CODEC = Codec()
 
 def test_contract_shape():
     names = {s.name for s in CODEC.specs}
-    assert names == {"BCU_BrakeCmd", "BCU_Status", "BENCH_Sensor", "BENCH_Vehicle", "BENCH_Battery",
-                     "BENCH_Hydraulics"}
+    assert names == {"BCU_BrakeCmd", "BCU_Status", "BENCH_Sensor", "BENCH_Vehicle", "BENCH_Battery", "BENCH_Hydraulics"}
     assert CODEC.bitrate == 500_000
     for spec in CODEC.specs:
         assert spec.frame_id < 0x800 and not spec.message.is_extended_frame  # standard IDs
@@ -28,8 +27,9 @@ def test_contract_shape():
             assert sig.minimum is not None and sig.maximum is not None, f"{spec.name}.{sig.name}: no range"
         for sig in spec.payload:
             s = spec.message.get_signal_by_name(sig)
-            assert s.unit or s.length <= 2 or sig in ("CvtRatio", "FaultCount", "EchoCounter"), \
+            assert s.unit or s.length <= 2 or sig in ("CvtRatio", "FaultCount", "EchoCounter"), (
                 f"{spec.name}.{sig} has no unit"
+            )
     cycle = {s.name: s.cycle_time_s for s in CODEC.specs}
     assert cycle["BCU_BrakeCmd"] == cycle["BENCH_Sensor"] == cycle["BENCH_Vehicle"] == 0.01
     assert 0.02 <= cycle["BCU_Status"] <= 0.1
@@ -88,8 +88,7 @@ def test_nan_is_sna_where_the_dbc_has_one_and_an_error_elsewhere():
     got = CODEC.decode(0xB0, CODEC.encode("BENCH_Sensor", {"MasterCylPressure": math.nan}, 1))
     assert math.isnan(got.values["MasterCylPressure"]) and not got.in_range
     with pytest.raises(ValueError, match="VehicleSpeed is NaN"):
-        CODEC.encode("BENCH_Vehicle", {"ClutchLocked": 1, "VehicleSpeed": math.nan, "MotorSpeed": 0,
-                                       "CvtRatio": 1}, 0)
+        CODEC.encode("BENCH_Vehicle", {"ClutchLocked": 1, "VehicleSpeed": math.nan, "MotorSpeed": 0, "CvtRatio": 1}, 0)
     with pytest.raises(ValueError, match="signal CvtRatio missing"):
         CODEC.encode("BENCH_Vehicle", {"ClutchLocked": 1, "VehicleSpeed": 1, "MotorSpeed": 0}, 0)
 
@@ -98,8 +97,14 @@ def test_a_raw_code_past_the_dbc_range_decodes_out_of_range():
     """Another sender (a real BCU) may put any raw code on the bus: 12 bits reach 204.75 N m, past the
     DBC's 200 N m; the value is kept as sent, and the frame is marked for supervision to refuse."""
     spec = CODEC.spec("BCU_BrakeCmd")
-    raw = {"BCU_BrakeCmd_CRC": 0, "BCU_BrakeCmd_Counter": 2, "EchoCounter": 0, "RegenTorqueRequest": 4095,
-           "FrontPressureRequest": 0, "ValveMode": 0}
+    raw = {
+        "BCU_BrakeCmd_CRC": 0,
+        "BCU_BrakeCmd_Counter": 2,
+        "EchoCounter": 0,
+        "RegenTorqueRequest": 4095,
+        "FrontPressureRequest": 0,
+        "ValveMode": 0,
+    }
     data = bytearray(spec.message.encode(raw, scaling=False, strict=False))
     data[0] = profile2_crc(data, spec.data_ids[2])
     got = CODEC.decode(spec.frame_id, bytes(data))

@@ -32,8 +32,7 @@ def test_fields_convert_to_the_dbc_units_and_back():
     back = m.from_wire({"ClutchLocked": 1.0, "VehicleSpeed": 36.0, "MotorSpeed": 2864.75, "CvtRatio": 0.8})
     assert back["clutch_locked"] is True and back["motor_speed_rad_s"] == 2864.75 * RPM
     b = SIGNALS["BENCH_Battery"]
-    assert b.to_wire({"soc_pct": 60.0, "charge_limit_w": 12_345.0}) == {"BatterySoc": 60.0,
-                                                                          "ChargePowerLimit": 12.345}
+    assert b.to_wire({"soc_pct": 60.0, "charge_limit_w": 12_345.0}) == {"BatterySoc": 60.0, "ChargePowerLimit": 12.345}
     assert b.from_wire({"BatterySoc": 60.0, "ChargePowerLimit": 12.34})["charge_limit_w"] == 12.34 * 1e3
 
 
@@ -58,8 +57,7 @@ def test_not_available_stays_nan_both_ways():
 
 def test_the_command_echo_is_an_int_and_the_valve_mode_a_bool():
     m = SIGNALS["BCU_BrakeCmd"]
-    got = m.from_wire({"EchoCounter": 11.0, "RegenTorqueRequest": 12.5, "FrontPressureRequest": 3.1,
-                       "ValveMode": 1.0})
+    got = m.from_wire({"EchoCounter": 11.0, "RegenTorqueRequest": 12.5, "FrontPressureRequest": 3.1, "ValveMode": 1.0})
     assert got == {"echo_counter": 11, "regen_torque_nm": 12.5, "front_pressure_bar": 3.1, "regulate": True}
     assert type(got["echo_counter"]) is int and m.value({"EchoCounter": 3.0}, "echo_counter") == 3
 
@@ -90,7 +88,7 @@ def _dbc_without(tmp_path, text_out: str, text_in: str = "") -> Codec:
 def test_a_dbc_without_a_message_the_bench_exchanges_is_refused_naming_it(tmp_path):
     text = DEFAULT_DBC.read_text()
     start = text.index("BO_ 208 BCU_Status")
-    text = text[:start] + text[text.index("\n\n", start) + 2:]  # the message and its signals
+    text = text[:start] + text[text.index("\n\n", start) + 2 :]  # the message and its signals
     path = tmp_path / "user.dbc"
     path.write_text("\n".join(line for line in text.splitlines() if " 208 " not in line))  # and its attributes
     with pytest.raises(DbcError, match=r"user\.dbc: no message BCU_Status"):

@@ -33,14 +33,19 @@ def _write(tmp_path, name: str, text: str):
 
 
 def _sensor(p_bar: float, k: int, t: float) -> can.Message:
-    return can.Message(timestamp=t, arbitration_id=0x0B0, is_extended_id=False,
-                       data=CODEC.encode("BENCH_Sensor", {"MasterCylPressure": p_bar}, k))
+    return can.Message(
+        timestamp=t,
+        arbitration_id=0x0B0,
+        is_extended_id=False,
+        data=CODEC.encode("BENCH_Sensor", {"MasterCylPressure": p_bar}, k),
+    )
 
 
 def _vehicle(t: float) -> can.Message:
     """A frame of another message: the loader must skip it."""
-    data = CODEC.encode("BENCH_Vehicle", {"ClutchLocked": 1, "VehicleSpeed": 50.0, "MotorSpeed": 2000.0,
-                                          "CvtRatio": 1.0}, 0)
+    data = CODEC.encode(
+        "BENCH_Vehicle", {"ClutchLocked": 1, "VehicleSpeed": 50.0, "MotorSpeed": 2000.0, "CvtRatio": 1.0}, 0
+    )
     return can.Message(timestamp=t, arbitration_id=0x0B1, is_extended_id=False, data=data)
 
 
@@ -74,17 +79,21 @@ def _error(path, blame=None, **kwargs) -> str:
 # --- CSV -----------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize(("column", "kind", "factor"), [
-    ("master_cylinder_bar", "pressure_bar", 1.0),
-    ("master_cylinder_kpa", "pressure_bar", 0.01),
-    ("pedal_force_n", "pedal_force_n", 1.0),
-    ("brake_travel_mm", "pedal_travel_mm", 1.0),
-    ("brake_travel_fraction", "pedal_travel_fraction", 1.0),
-])
+@pytest.mark.parametrize(
+    ("column", "kind", "factor"),
+    [
+        ("master_cylinder_bar", "pressure_bar", 1.0),
+        ("master_cylinder_kpa", "pressure_bar", 0.01),
+        ("pedal_force_n", "pedal_force_n", 1.0),
+        ("brake_travel_mm", "pedal_travel_mm", 1.0),
+        ("brake_travel_fraction", "pedal_travel_fraction", 1.0),
+    ],
+)
 def test_csv_brake_columns_give_their_kind_in_its_unit(tmp_path, column, kind, factor):
     values = [0.0, 0.25, 0.5, 1.0]
-    path = _write(tmp_path, "t.csv", f"time_s,{column}\n" + "".join(f"{2 + 0.1 * k!r},{v!r}\n"
-                                                                     for k, v in enumerate(values)))
+    path = _write(
+        tmp_path, "t.csv", f"time_s,{column}\n" + "".join(f"{2 + 0.1 * k!r},{v!r}\n" for k, v in enumerate(values))
+    )
     trace = load_trace(path)
     assert trace.kind == kind and trace.source == str(path)
     np.testing.assert_allclose(trace.t_s, [0.0, 0.1, 0.2, 0.3], atol=1e-12)  # from the first sample
@@ -94,8 +103,12 @@ def test_csv_brake_columns_give_their_kind_in_its_unit(tmp_path, column, kind, f
 
 
 def test_csv_time_in_ms_accelerator_and_target_speed(tmp_path):
-    path = _write(tmp_path, "t.csv", "# a comment\n\nTime_ms , Pedal_Force_N,accelerator,target_speed_kmh\n"
-                                     "0,0,0.5,36\n250,100,0,18\n500,150.5,0,0\n")
+    path = _write(
+        tmp_path,
+        "t.csv",
+        "# a comment\n\nTime_ms , Pedal_Force_N,accelerator,target_speed_kmh\n"
+        "0,0,0.5,36\n250,100,0,18\n500,150.5,0,0\n",
+    )
     trace = load_trace(path)
     np.testing.assert_allclose(trace.t_s, [0.0, 0.25, 0.5])
     np.testing.assert_allclose(trace.brake, [0.0, 100.0, 150.5])
@@ -108,8 +121,14 @@ def test_a_bench_records_signals_csv_replays_its_pedal_force(tmp_path):
     rows = []
     for k in range(4):
         row = dict.fromkeys(COLUMNS, 1.0)
-        row.update(t_s=0.01 * (k + 1), brake_pedal_force_n=10.0 * k, master_cylinder_bar=99.0, sensor_bar=math.nan,
-                   accelerator=0.1 * k, target_speed_kmh=3.6 * k)
+        row.update(
+            t_s=0.01 * (k + 1),
+            brake_pedal_force_n=10.0 * k,
+            master_cylinder_bar=99.0,
+            sensor_bar=math.nan,
+            accelerator=0.1 * k,
+            target_speed_kmh=3.6 * k,
+        )
         rows.append(",".join(repr(row[c]) for c in COLUMNS))
     path = _write(tmp_path, "signals.csv", ",".join(COLUMNS) + "\n" + "\n".join(rows) + "\n")
     trace = load_trace(path)
@@ -120,39 +139,47 @@ def test_a_bench_records_signals_csv_replays_its_pedal_force(tmp_path):
     np.testing.assert_allclose(trace.target_speed_mps, [0.0, 1.0, 2.0, 3.0])
 
 
-@pytest.mark.parametrize(("text", "expected"), [
-    ("", "empty file"),
-    ("# only a comment\n", "line 1: empty file"),
-    ("time_s,master_cylinder_bar\n", "line 1: header row but no data rows"),
-    ("time_s,pressure\n0,1\n1,2\n", "line 1: column 'pressure' looks like a brake column but has no unit"),
-    ("time_s,pressure_psi\n0,1\n1,2\n", "line 1: column 'pressure_psi' looks like a brake column"),
-    ("time,master_cylinder_bar\n0,1\n1,2\n", "line 1: column 'time' looks like a time column"),
-    ("time_s,pedal_force_n,accelerator_pct\n0,1,0\n1,2,0\n", "line 1: column 'accelerator_pct' looks like"),
-    ("time_s,speed_kmh\n0,1\n1,2\n", "line 1: no brake column; accepted: brake_travel_mm"),
-    ("time_s,pedal_force_n,master_cylinder_bar\n0,1,2\n", "line 1: several brake columns"),
-    ("time_s,pedal_force_n\n0,1\n0.2,2\n0.1,3\n", "line 4: time is before the previous sample's (line 3)"),
-    ("time_s,pedal_force_n\n0,1\n# gap\n0,2\n", "line 4: time repeats the previous sample's (line 2)"),
-    ("time_s,pedal_force_n\n0,1\n0.1,nan\n", "line 3: pedal_force_n is nan (not a finite number)"),
-    ("time_s,pedal_force_n\n0,1\ninf,2\n", "line 3: time is inf"),
-    ("time_s,master_cylinder_bar\n0,1\n0.1,-0.5\n", "line 3: master_cylinder_bar -0.5 must be >= 0"),
-    ("time_s,pedal_force_n\n0,-1\n0.1,0\n", "line 2: pedal_force_n -1 must be >= 0"),
-    ("time_s,brake_travel_mm\n0,0\n0.1,-2\n", "line 3: brake_travel_mm -2 must be >= 0"),
-    ("time_s,brake_travel_fraction\n0,0\n0.1,1.01\n", "line 3: brake_travel_fraction 1.01 must be within 0..1"),
-    ("time_s,pedal_force_n,accelerator\n0,0,0\n0.1,0,1.5\n", "line 3: accelerator 1.5 must be within 0..1"),
-    ("time_s,pedal_force_n,accelerator\n0,0,-0.1\n0.1,0,0\n", "line 2: accelerator -0.1 must be within 0..1"),
-    ("time_s,pedal_force_n\n0,0\n0.5,1\n1.2,1\n", "line 4: 0.7 s after the previous sample (line 3), longer"),
-    ("time_s,pedal_force_n\n0,0\n0.1,one\n", "line 3: 'pedal_force_n' cell 'one' is not a number"),
-    ("time_s,pedal_force_n\n0,0\n0.1\n", "line 3: missing 'pedal_force_n' cell"),
-    ("time_s,pedal_force_n\n0,0\n", "line 2: a single sample"),
-])
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("", "empty file"),
+        ("# only a comment\n", "line 1: empty file"),
+        ("time_s,master_cylinder_bar\n", "line 1: header row but no data rows"),
+        ("time_s,pressure\n0,1\n1,2\n", "line 1: column 'pressure' looks like a brake column but has no unit"),
+        ("time_s,pressure_psi\n0,1\n1,2\n", "line 1: column 'pressure_psi' looks like a brake column"),
+        ("time,master_cylinder_bar\n0,1\n1,2\n", "line 1: column 'time' looks like a time column"),
+        ("time_s,pedal_force_n,accelerator_pct\n0,1,0\n1,2,0\n", "line 1: column 'accelerator_pct' looks like"),
+        ("time_s,speed_kmh\n0,1\n1,2\n", "line 1: no brake column; accepted: brake_travel_mm"),
+        ("time_s,pedal_force_n,master_cylinder_bar\n0,1,2\n", "line 1: several brake columns"),
+        ("time_s,pedal_force_n\n0,1\n0.2,2\n0.1,3\n", "line 4: time is before the previous sample's (line 3)"),
+        ("time_s,pedal_force_n\n0,1\n# gap\n0,2\n", "line 4: time repeats the previous sample's (line 2)"),
+        ("time_s,pedal_force_n\n0,1\n0.1,nan\n", "line 3: pedal_force_n is nan (not a finite number)"),
+        ("time_s,pedal_force_n\n0,1\ninf,2\n", "line 3: time is inf"),
+        ("time_s,master_cylinder_bar\n0,1\n0.1,-0.5\n", "line 3: master_cylinder_bar -0.5 must be >= 0"),
+        ("time_s,pedal_force_n\n0,-1\n0.1,0\n", "line 2: pedal_force_n -1 must be >= 0"),
+        ("time_s,brake_travel_mm\n0,0\n0.1,-2\n", "line 3: brake_travel_mm -2 must be >= 0"),
+        ("time_s,brake_travel_fraction\n0,0\n0.1,1.01\n", "line 3: brake_travel_fraction 1.01 must be within 0..1"),
+        ("time_s,pedal_force_n,accelerator\n0,0,0\n0.1,0,1.5\n", "line 3: accelerator 1.5 must be within 0..1"),
+        ("time_s,pedal_force_n,accelerator\n0,0,-0.1\n0.1,0,0\n", "line 2: accelerator -0.1 must be within 0..1"),
+        ("time_s,pedal_force_n\n0,0\n0.5,1\n1.2,1\n", "line 4: 0.7 s after the previous sample (line 3), longer"),
+        ("time_s,pedal_force_n\n0,0\n0.1,one\n", "line 3: 'pedal_force_n' cell 'one' is not a number"),
+        ("time_s,pedal_force_n\n0,0\n0.1\n", "line 3: missing 'pedal_force_n' cell"),
+        ("time_s,pedal_force_n\n0,0\n", "line 2: a single sample"),
+    ],
+)
 def test_csv_errors_name_file_and_line(tmp_path, text, expected):
     assert expected in _error(_write(tmp_path, "bad.csv", text))
 
 
 def test_csv_unknown_unit_lists_what_is_accepted(tmp_path):
     message = _error(_write(tmp_path, "bad.csv", "time_s,pressure_psi\n0,1\n1,2\n"))
-    for accepted in ("brake_travel_mm", "brake_travel_fraction", "pedal_force_n", "master_cylinder_bar",
-                     "master_cylinder_kpa"):
+    for accepted in (
+        "brake_travel_mm",
+        "brake_travel_fraction",
+        "pedal_force_n",
+        "master_cylinder_bar",
+        "master_cylinder_kpa",
+    ):
         assert accepted in message
 
 
@@ -166,8 +193,9 @@ def test_max_gap_is_a_parameter(tmp_path):
 
 def test_unknown_format_and_extension_content_mismatch(tmp_path):
     assert "unknown format" in _error(_write(tmp_path, "trace.xyz", "just some words\n"))
-    assert "unknown format 'excel'" in _error(_write(tmp_path, "t.csv", "time_s,pedal_force_n\n0,0\n0.1,0\n"),
-                                              fmt="excel")
+    assert "unknown format 'excel'" in _error(
+        _write(tmp_path, "t.csv", "time_s,pedal_force_n\n0,0\n0.1,0\n"), fmt="excel"
+    )
     csv_as_log = _write(tmp_path, "trace.log", "time_s,pedal_force_n\n0,0\n0.1,0\n")
     assert "extension '.log' means candump but the content looks like csv" in _error(csv_as_log)
     assert load_trace(csv_as_log, fmt="csv").kind == "pedal_force_n"  # the override wins
@@ -263,8 +291,10 @@ def test_a_user_dbc_signal_that_does_not_exist_lists_some_that_do(tmp_path):
     assert "BrakeStatus.BrakePressure" in message
 
 
-@pytest.mark.parametrize(("unit", "expected"), [('""', "no unit; accepted: bar, kPa"),
-                                               ('"psi"', "unit 'psi' is not a pressure unit we accept")])
+@pytest.mark.parametrize(
+    ("unit", "expected"),
+    [('""', "no unit; accepted: bar, kPa"), ('"psi"', "unit 'psi' is not a pressure unit we accept")],
+)
 def test_a_user_dbc_signal_without_a_pressure_unit_is_an_error(tmp_path, unit, expected):
     dbc, db = _user_dbc(tmp_path, USER_DBC.replace('"kPa"', unit))
     path = _log(tmp_path, "candump", _user_frames(db, [1.0, 2.0]))
@@ -286,8 +316,9 @@ def test_user_dbc_sna_names_the_frame(tmp_path):
 def _corrupt(messages, index: int, data: bytes) -> list[can.Message]:
     """The messages with frame `index` carrying other bytes."""
     out = list(messages)
-    out[index] = can.Message(timestamp=out[index].timestamp, arbitration_id=out[index].arbitration_id,
-                             is_extended_id=False, data=data)
+    out[index] = can.Message(
+        timestamp=out[index].timestamp, arbitration_id=out[index].arbitration_id, is_extended_id=False, data=data
+    )
     return out
 
 
@@ -388,13 +419,16 @@ def test_window_selects_and_rebases(tmp_path):
     np.testing.assert_allclose(trace.t_s, [0.0, 0.1, 0.2, 0.3, 0.4], atol=1e-9)
 
 
-@pytest.mark.parametrize(("start", "end", "expected"), [
-    (-0.1, None, "window start -0.1 s is outside the trace (0 to 1 s)"),
-    (1.0, None, "window start 1 s is outside the trace"),
-    (None, 1.5, "window end 1.5 s is outside the trace"),
-    (0.6, 0.4, "window start 0.6 s is not before its end 0.4 s"),
-    (0.41, 0.49, "holds fewer than two samples"),
-])
+@pytest.mark.parametrize(
+    ("start", "end", "expected"),
+    [
+        (-0.1, None, "window start -0.1 s is outside the trace (0 to 1 s)"),
+        (1.0, None, "window start 1 s is outside the trace"),
+        (None, 1.5, "window end 1.5 s is outside the trace"),
+        (0.6, 0.4, "window start 0.6 s is not before its end 0.4 s"),
+        (0.41, 0.49, "holds fewer than two samples"),
+    ],
+)
 def test_window_errors(tmp_path, start, end, expected):
     assert expected in _error(_ramp(tmp_path), start_s=start, end_s=end)
 
@@ -403,8 +437,14 @@ def test_window_errors(tmp_path, start, end, expected):
 
 
 def _trace() -> Trace:
-    return Trace("x.csv", "pedal_force_n", np.array([0.0, 0.3, 1.05]), np.array([1.0, 2.0, 3.0]),
-                 np.array([0.0, 0.5, 1.0]), np.array([10.0, 5.0, 0.0]))
+    return Trace(
+        "x.csv",
+        "pedal_force_n",
+        np.array([0.0, 0.3, 1.05]),
+        np.array([1.0, 2.0, 3.0]),
+        np.array([0.0, 0.5, 1.0]),
+        np.array([10.0, 5.0, 0.0]),
+    )
 
 
 def test_zero_order_hold_takes_the_newest_sample_at_or_before_each_point():

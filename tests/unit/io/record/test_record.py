@@ -28,8 +28,9 @@ def test_clean_finish_writes_every_part_and_publishes_the_directory(tmp_path, fm
     assert rec.partial.exists() and not out.exists()  # a run in progress never looks complete
     for k in range(500):
         rec.row((k * 0.01, 0.1 * k))
-        rec.can(can.Message(timestamp=k * 0.01, arbitration_id=0xB0, is_extended_id=False,
-                            data=bytes([k % 256, 1, 2, 3])))
+        rec.can(
+            can.Message(timestamp=k * 0.01, arbitration_id=0xB0, is_extended_id=False, data=bytes([k % 256, 1, 2, 3]))
+        )
     rec.finish({"verdict": "pass"}, {"a": 1}, {"steps": 500})
     assert out.exists() and not rec.partial.exists()
     sig = read_signals(out / "signals.csv")
@@ -102,8 +103,10 @@ def full_disk(tmp_path):
     """A 64 KiB tmpfs: a real file system that fills up (needs root, as CI has)."""
     mount = tmp_path / "small"
     mount.mkdir()
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mount)],
-                      capture_output=True).returncode != 0:
+    if (
+        subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mount)], capture_output=True).returncode
+        != 0
+    ):
         pytest.skip("cannot mount a tmpfs here (needs root)")
     yield mount
     subprocess.run(["umount", str(mount)], check=True)
