@@ -1,7 +1,7 @@
 """Unit conversions between the plant's SI values and the units of the DBC, the record and the paper.
 
-Each is one multiplication or division, written once: the bench, the BCU and the record convert the
-same way, so a value that crosses the bus and comes back is the same float it would be without it.
+Each is one multiplication or division, written once, so the bench, the BCU and the record convert
+the same way (the same float operation on every side of the bus).
 """
 
 from __future__ import annotations

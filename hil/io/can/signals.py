@@ -3,8 +3,9 @@
 A field's unit is its name's suffix: SI where the two sides compute in SI (rad/s, W), the DBC's own
 where the BCU's algorithm works in it (km/h and % for V1/V2 and the SOC weights, as in the paper's
 Fig. 3), bar, N m, a bool for a flag. The map converts between a field's unit and the DBC's with the
-functions of hil.units, so no caller writes a signal name or `/ RPM`; a value crosses the bus and comes
-back as the float it would be without the bus. The send schedule is derived from GenMsgCycleTime.
+functions of hil.units, so no caller writes a signal name or `/ RPM`, and no field is converted to SI
+and back (which would move a value by a rounding step before the DBC's resolution is applied). The
+send schedule is derived from GenMsgCycleTime.
 """
 
 from __future__ import annotations
