@@ -185,6 +185,10 @@ class ScenarioConfig:
     criteria: tuple[Any, ...] = param(
         "named checks evaluated after the run (see hil/criteria.py)", default=(), optional=True
     )
+    # parsed by hil.faults against the recorded signals and the DBC (config_files.load_scenario)
+    faults: tuple[Any, ...] = param(
+        "faults injected during the run (see hil/faults.py and `hil-bench faults`)", default=(), optional=True
+    )
 
     def __post_init__(self) -> None:
         require(self.algorithm in (None, "I", "II"), "algorithm", f"must be I, II or null, got {self.algorithm!r}")

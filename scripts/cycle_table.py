@@ -9,43 +9,14 @@ The runs are independent: --jobs N runs N at a time (default: the number of CPUs
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import re
-import subprocess
-import sys
-import tempfile
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from readme_table import ROOT, run_all, write_between
+
 CYCLES = ROOT / "configs" / "scenarios" / "cycles"
-README = ROOT / "README.md"
 BEGIN, END = "<!-- cycle-table:begin (scripts/cycle_table.py) -->", "<!-- cycle-table:end -->"
 ORDER = ("udds", "hwfet", "us06", "wltc3b", "nedc")
-
-
-def run(scenario: Path, runs: Path) -> dict:
-    out = runs / scenario.stem
-    r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "hil.cli",
-            "run",
-            str(scenario),
-            "--config",
-            str(ROOT / "configs/bench/embedded.yaml"),
-            "--out",
-            str(out),
-        ],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-    )
-    if r.returncode == 2 or not (out / "summary.json").exists():
-        raise SystemExit(f"{scenario.name}: run failed ({r.returncode}):\n{r.stdout}\n{r.stderr}")
-    return json.loads((out / "summary.json").read_text())
 
 
 def table(summaries: dict[str, dict]) -> str:
@@ -81,25 +52,10 @@ def main() -> None:
     )
     args = ap.parse_args()
     scenarios = sorted(CYCLES.glob("*.yaml"))
-    if args.from_records:
-        summaries = {s.stem: json.loads((args.from_records / s.stem / "summary.json").read_text()) for s in scenarios}
-    else:
-        with tempfile.TemporaryDirectory() as tmp:
-            runs = args.runs or Path(tmp)
-            runs.mkdir(parents=True, exist_ok=True)
-            with ThreadPoolExecutor(args.jobs) as pool:
-                summaries = dict(zip((s.stem for s in scenarios), pool.map(lambda s: run(s, runs), scenarios)))
-    text = table(summaries)
+    text = table(run_all(scenarios, args.jobs, args.runs, args.from_records))
     print(text)
     if not args.print_only:
-        readme = README.read_text(encoding="utf-8")
-        if BEGIN not in readme or END not in readme:
-            raise SystemExit(f"{README}: no {BEGIN} ... {END} markers to put the table between")
-        block = f"{BEGIN}\n{text}\n{END}"
-        README.write_text(
-            re.sub(re.escape(BEGIN) + ".*?" + re.escape(END), lambda _: block, readme, flags=re.S), encoding="utf-8"
-        )
-        print(f"{README}: table updated")
+        write_between(BEGIN, END, text)
 
 
 if __name__ == "__main__":

@@ -27,13 +27,19 @@ class Port(Protocol):
     @property
     def latest(self) -> Mapping[str, Any]: ...  # newest usable frame of each input (.counter: its alive counter)
 
+    @property
+    def arrivals(self) -> Mapping[str, int]: ...  # frames arrived per input, good or bad
+
+    @property
+    def last_arrival(self) -> Mapping[str, bytes]: ...  # the raw data of each input's last frame
+
     def fields(self, name: str) -> dict[str, Any] | None: ...
 
     def receive(self, now_s: float, timeout_s: float = 0.0, until: str | None = None) -> list[Any]: ...
 
     def send_fields(
         self, name: str, fields: Mapping[str, Any], counter: int | None = None, timestamp: float = 0.0
-    ) -> int: ...
+    ) -> int | None: ...
 
 
 PortT = TypeVar("PortT", bound=Port)
@@ -112,8 +118,10 @@ class BcuNode(Generic[PortT]):
         return cmd
 
     def command_fields(self, cmd: Command) -> dict[str, Any]:
-        sensor = self.port.latest.get(CYCLE_INPUT)
-        echo = sensor.counter if sensor is not None and sensor.counter is not None else 0
+        # the alive counter of the last sensor frame that arrived, good or bad: in lockstep the bench
+        # takes the command with it as the answer to that cycle
+        raw = self.port.last_arrival.get(CYCLE_INPUT, b"")
+        echo = raw[1] & 0x0F if len(raw) >= 2 else 0
         return {
             "echo_counter": echo,
             "regen_torque_nm": cmd.regen_torque_nm,
@@ -136,13 +144,16 @@ class BcuNode(Generic[PortT]):
             "fault_count": min(255, counts["episodes"]),
         }
 
-    def lockstep_cycle(self, cycle: int, wait_s: float = 0.0) -> bool:
-        """Answer one bench cycle: take its frames up to BENCH_Sensor (waiting up to wait_s), reply
-        with BCU_BrakeCmd (and BCU_Status every status_every cycles). Supervision runs on the bench's
-        cycle count, so a lockstep run is independent of wall time. False: no sensor frame came."""
+    def lockstep_cycle(self, cycle: int, wait_s: float = 0.0, timer: bool = False) -> bool:
+        """Answer one bench cycle: take its frames up to the arrival of BENCH_Sensor, good or bad
+        (waiting up to wait_s), reply with BCU_BrakeCmd (and BCU_Status every status_every cycles).
+        Supervision runs on the bench's cycle count, so a lockstep run is independent of wall time.
+        False: no sensor frame came, and nothing was sent; with `timer` (the bench runs this cycle
+        itself, so it happened whether or not a frame came) the BCU decides and sends anyway."""
         now = cycle * self.bench_cycle_s
-        got = self.port.receive(now, timeout_s=wait_s, until=CYCLE_INPUT)
-        if not any(d.name == CYCLE_INPUT for d in got):
+        before = self.port.arrivals.get(CYCLE_INPUT, 0)
+        self.port.receive(now, timeout_s=wait_s, until=CYCLE_INPUT)
+        if not timer and self.port.arrivals.get(CYCLE_INPUT, 0) == before:
             return False
         self.port.send_fields(COMMAND, self.command_fields(self.decide(now)))
         if cycle % self.status_every == 0:

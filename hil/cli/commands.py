@@ -129,6 +129,14 @@ def _print_summary(summary: dict) -> None:
             continue
         if key == "criteria_not_evaluated" and not value:
             continue
+        if key == "faults":
+            for f in value:
+                seen = "not detected" if f["detected_s"] is None else f"detected after {f['reaction_s']:.3f} s"
+                when = "never started" if f["start_s"] is None else f"{f['start_s']:.3f}-{f['end_s']:.3f} s, {seen}"
+                print(f"  {'fault':22s} {f['name']}: {when}")
+            continue
+        if key == "fault_hits" and not value:
+            continue
         if isinstance(value, float):
             value = f"{value:.3f}"
         print(f"  {key:22s} {value}")
@@ -185,6 +193,37 @@ STOP = threading.Event()
 STOPPABLE = ("run", "daemon", "replay", "bcu")
 
 
+def _with_faults(scenario, specs: list[str]):
+    """The scenario with the command line's --fault options added (checked as the scenario's own)."""
+    if not specs:
+        return scenario
+    import dataclasses
+
+    from hil.faults import check_faults, fault_from_spec, parse_faults
+    from hil.io.files.config import bus_info
+    from hil.io.record.schema import COLUMNS
+
+    added: list = []
+    for spec in specs:
+        added += parse_faults([fault_from_spec(spec)], f"--fault {spec!r}", COLUMNS, bus_info())
+    faults = (*scenario.faults, *added)
+    check_faults(faults, f"scenario {scenario.name} with --fault", scenario.duration_s)
+    return dataclasses.replace(scenario, faults=faults)
+
+
+def faults(args: argparse.Namespace) -> int:
+    from hil.faults import FAULT_GRAMMAR, table
+
+    rows = table()
+    width = max(len(r[0]) for r in rows)
+    for name, doc, params in rows:
+        print(f"{name:{width}s}  {doc}")
+        print(f"{'':{width}s}    parameters: {params}")
+    print(f"\n--fault {FAULT_GRAMMAR}")
+    print("in a scenario: faults: [{target, kind, PARAMETERS, at_s | when: {signal, gt|lt}, for_s | until_s}]")
+    return EXIT_OK
+
+
 def _default_out(name: str) -> Path:
     import time
 
@@ -206,6 +245,7 @@ def run(args: argparse.Namespace) -> int:
         import dataclasses
 
         scenario = dataclasses.replace(scenario, algorithm=args.algorithm)
+    scenario = _with_faults(scenario, args.fault)
     bench, _ = _bench_config(args)
     print(
         f"hil-bench run: {scenario.name} ({scenario.description}), clock {bench.clock}, BCU {bench.bcu.mode}"
@@ -224,6 +264,10 @@ def daemon(args: argparse.Namespace) -> int:
     bench, _ = _bench_config(args)
     bench = dataclasses.replace(bench, clock="realtime")  # a daemon serves a live bus
     scenario, scenario_dir = _scenario(args.scenario) if args.scenario else (None, None)
+    if args.fault:
+        if scenario is None:
+            raise UsageError("--fault: needs --scenario (the bench at rest has no run to inject into)")
+        scenario = _with_faults(scenario, args.fault)
     stop = STOP
     tty = sys.stderr.isatty()
 
@@ -304,6 +348,7 @@ def replay(args: argparse.Namespace) -> int:
             None,
         )
     scenario = dataclasses.replace(scenario, driver=cfg, **({"algorithm": args.algorithm} if args.algorithm else {}))
+    scenario = _with_faults(scenario, args.fault)
     bench, _ = _bench_config(args)
     if bench.clock == "lockstep" and args.speed != 1.0:
         raise UsageError(f"--speed {args.speed:g}: applies to --clock realtime (lockstep runs as fast as it can)")

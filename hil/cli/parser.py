@@ -66,6 +66,16 @@ def add_run_arguments(
     if algorithm:
         ap.add_argument("--algorithm", choices=("I", "II"), help="override the scenario's regen algorithm")
     ap.add_argument("--out", help=f"record directory (default: {out})")
+    ap.add_argument(
+        "--fault",
+        action="append",
+        default=[],
+        metavar="SPEC",
+        help="inject a fault, repeatable: TARGET.KIND[:KEY=VALUE,...]@START[+FOR_S|..UNTIL_S], START in seconds "
+        "or SIGNAL<VALUE / SIGNAL>VALUE, e.g. pressure_sensor.open_circuit@30+2, "
+        "can.drop:message=BCU_BrakeCmd,every=2@20..25, pressure_sensor.offset:bar=5@speed_kmh<20 "
+        "(`hil-bench faults` lists targets, kinds and parameters)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -209,6 +219,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="without --scenario: speed error bound against the trace's target speed, km/h (default: %(default)s)",
     )
     rep.set_defaults(func=commands.replay)
+
+    faults = sub.add_parser(
+        "faults",
+        help="list the faults a run can inject: targets, kinds, parameters with units",
+        description="The faults of a scenario's faults: list and of --fault: each target.kind, what it does, "
+        "and its parameters with units, ranges and defaults. A fault starts at at_s (or when: {signal, gt|lt}) "
+        "and ends after for_s, at until_s, or at the run's end.",
+    )
+    faults.set_defaults(func=commands.faults)
 
     report = sub.add_parser(
         "report",

@@ -7,7 +7,18 @@ import random
 from dataclasses import dataclass
 
 from hil.params import check_fields, param, require
-from hil.rig.device import RigDevice, clip
+from hil.rig.device import (
+    Drift,
+    Fault,
+    Gain,
+    Noise,
+    Offset,
+    OpenCircuit,
+    RigDevice,
+    Saturation,
+    Stuck,
+    clip,
+)
 
 
 @dataclass(frozen=True)
@@ -40,7 +51,14 @@ class PressureSensor(RigDevice[[float, float], float]):
     generator seeded with `seed`, clip to the range, round to the nearest ADC code. The lag starts settled
     at the first input: a sensor powered up on a pressurised line reads it without a start-up transient
     (which would otherwise make the pump driver see a low accumulator and start spuriously).
+
+    Takes every fault kind. Gain, Noise and Drift act on the analog value (after lag and noise, ahead of the
+    ADC), so the reading stays on a code and within the range; Saturation caps the reading at the highest
+    code not above max_bar. The healthy chain runs under every fault (its noise generator included), so
+    removing one gives the never-faulted sequence.
     """
+
+    supported_faults = frozenset({Stuck, Offset, OpenCircuit, Gain, Noise, Drift, Saturation})
 
     def __init__(self, params: PressureSensorParams | None = None, seed: int = 0) -> None:
         self.params = params if params is not None else PressureSensorParams()
@@ -58,6 +76,9 @@ class PressureSensor(RigDevice[[float, float], float]):
         self._filtered_bar: float | None = None
         self._alpha_dt_s = math.nan  # dt the cached alpha belongs to (the loop's dt is fixed, exp() once)
         self._alpha = 1.0
+        self._analog_bar = math.nan  # this step's value ahead of the ADC, for the analog faults
+        self._fault_rng: random.Random | None = None  # a Noise fault's own generator
+        self._drift_s = 0.0  # time a Drift has been active
 
     def _quantise(self, x_bar: float) -> float:
         p = self.params
@@ -80,6 +101,7 @@ class PressureSensor(RigDevice[[float, float], float]):
         x = self._filtered_bar
         if p.noise_std_bar > 0.0:
             x += self._rng.gauss(0.0, p.noise_std_bar)
+        self._analog_bar = x
         return self._quantise(x)
 
     def _offset(self, out: float, amount_bar: float) -> float:
@@ -88,3 +110,40 @@ class PressureSensor(RigDevice[[float, float], float]):
 
     def _open_circuit(self, true_pressure_bar: float, dt_s: float) -> float:
         return math.nan
+
+    def _on_inject(self, fault: Fault | None) -> None:
+        if isinstance(fault, Saturation):
+            p = self.params
+            require(
+                p.range_min_bar <= fault.max_bar <= p.range_max_bar,
+                "max_bar",
+                f"max_bar ({fault.max_bar:g}) must be within the sensor's range"
+                f" [{p.range_min_bar:g}, {p.range_max_bar:g}] bar",
+            )
+        self._fault_rng = random.Random(fault.seed) if isinstance(fault, Noise) else None
+        self._drift_s = 0.0
+
+    def _apply_fault(self, out: float, fault: Fault, true_pressure_bar: float, dt_s: float) -> float:
+        x = self._analog_bar
+        if isinstance(fault, Gain):
+            return self._quantise(fault.factor * x)
+        if isinstance(fault, Noise):
+            assert self._fault_rng is not None  # set by _on_inject
+            return self._quantise(x + self._fault_rng.gauss(0.0, fault.std_bar))
+        if isinstance(fault, Drift):
+            self._drift_s += dt_s
+            return self._quantise(x + fault.bar_per_s * self._drift_s)
+        if isinstance(fault, Saturation):
+            return min(out, self._code_at_or_below(fault.max_bar))
+        return super()._apply_fault(out, fault, true_pressure_bar, dt_s)
+
+    def _code_at_or_below(self, x_bar: float) -> float:
+        """The pressure of the highest ADC code not above x_bar (x_bar within the range), computed as
+        _quantise() computes a code's pressure, so the two agree to the bit."""
+        lo, res = self.params.range_min_bar, self._resolution_bar
+        code = math.floor((x_bar - lo) / res)
+        if lo + (code + 1) * res <= x_bar:  # the division rounded down across a code
+            code += 1
+        elif lo + code * res > x_bar:  # ... or up
+            code -= 1
+        return lo + code * res

@@ -10,15 +10,17 @@ from typing import Any
 
 from hil.config import BenchConfig, VehicleConfig
 from hil.errors import ConfigError
+from hil.faults import Fault
 from hil.io.can.port import CanPort
 from hil.io.can.signals import SendSchedule
 from hil.io.record import schema
-from hil.plant import driver
+from hil.plant import driver, wheel_brakes
 from hil.plant.driving_schedule import Schedule
 from hil.plant.plant import Plant, PlantInputs, PlantState
 from hil.rig.pressure_sensor import PressureSensor, PressureSensorParams
 from hil.rig.pump_driver import PumpDriver, PumpDriverParams
 from hil.rig.valve_driver import ReducingValveDriver
+from hil.runtime.faults import FaultSchedule
 from hil.units import KMH_PER_MPS, fraction_to_pct, mps_to_kmh
 
 INPUTS = ("BCU_BrakeCmd",)  # supervised: the valve driver falls back to pass-through when it goes bad
@@ -40,6 +42,39 @@ class Pedals:
     pressure: bool
     brake: list[float]
     accelerator: list[float] | None = None
+
+
+@dataclass
+class Integrity:
+    """Braking integrity, per plant step: the driver's demand (the master cylinder through the conventional
+    brakes' gains and lags) against what the car got (friction front and rear, regen at the wheels).
+    A deficit above `threshold` of the demand counts once it has lasted `tolerance_s` (what supervision
+    and the valve need to react: two CAN cycles plus the valve's lag)."""
+
+    tolerance_s: float
+    threshold: float = 0.05
+    braking_bar: float = 1.0  # the conventional front pressure above which the driver is braking
+    moving_mps: float = 0.3  # and the car is moving: held at a standstill, a deficit changes nothing
+    max_pct: float = 0.0  # the largest deficit that lasted beyond the tolerance, % of the demand
+    deficit_s: float = 0.0  # time with such a deficit
+    episodes: int = 0
+    _since: float | None = None  # start of the current deficit episode
+    _counted: bool = False
+
+    def step(self, t: float, dt: float, braking: bool, demand_nm: float, deficit_nm: float) -> None:
+        if not (braking and deficit_nm > self.threshold * demand_nm):
+            self._since = None
+            return
+        if self._since is None:
+            self._since, self._counted = t, False
+        if t - self._since >= self.tolerance_s - 1e-9:
+            if not self._counted:
+                self.episodes += 1
+                self._counted = True
+            self.deficit_s += dt
+            pct = 100.0 * deficit_nm / demand_nm
+            if pct > self.max_pct:
+                self.max_pct = pct
 
 
 @dataclass
@@ -74,6 +109,7 @@ class BenchCore:
         soc_pct: float,
         grade_rad: float = 0.0,
         pedals: Pedals | None = None,
+        faults: tuple[Fault, ...] = (),
     ) -> None:
         self.vehicle = vehicle
         self.dt = 1.0 / bench.plant_rate_hz
@@ -94,7 +130,12 @@ class BenchCore:
             "BENCH_Hydraulics": self._hydraulics_fields,
             "BENCH_Sensor": self._sensor_fields,
         }
-        self._answer = port.signals["BCU_BrakeCmd"]
+        echo = codec.spec("BCU_BrakeCmd").message.get_signal_by_name("EchoCounter")
+        if echo.byte_order != "little_endian":
+            raise ConfigError(f"{codec.path.name}: BCU_BrakeCmd.EchoCounter must be little-endian (Intel)")
+        self._echo_shift, self._echo_mask = echo.start, (1 << echo.length) - 1
+        self._echo_bytes = (echo.start + echo.length + 7) // 8
+        self._status = port.signals["BCU_Status"]
         self.plant = Plant(vehicle.plant, self.dt)
         self.state: PlantState = self.plant.initial_state(soc_pct)
         self.inputs = PlantInputs(grade_rad=grade_rad)
@@ -115,6 +156,24 @@ class BenchCore:
         self.k = 0  # plant steps done
         self.cycles = 0  # CAN cycles written since the start (or restart_cycles())
         self.tracking = Tracking()
+        self.faults = FaultSchedule(faults, lambda message: message in SENDS) if faults else None
+        # braking integrity: a conventional front line beside the real one, the regen's gain to the wheels
+        p = vehicle.plant
+        self._front_nm_per_bar = wheel_brakes.axle_torque_nm(p.wheel_brakes, 1.0, True)
+        self._alpha_front = 1.0 - math.exp(-self.dt / p.wheel_brakes.front_line_lag_s)
+        self._wheel_per_motor_nm = p.vehicle.final_drive_ratio / (
+            p.vehicle.cvt_efficiency * p.vehicle.final_drive_efficiency
+        )
+        self._conventional_front_bar = 0.0
+        self.integrity = Integrity(2 * self.can_period_s + p.reducing_valve.lag_s)
+        self.braking_demand_nm = 0.0
+        self.braking_deficit_nm = 0.0
+        # what the BCU says of itself (BCU_Status): mode 2 is fail-safe
+        self.bcu_mode = 0
+        self.bcu_fault_episodes = 0
+        self.bcu_failsafe_s = 0.0
+        self._status_seen: object = None
+        self._bcu_was_active = False
 
     @property
     def t(self) -> float:
@@ -123,7 +182,9 @@ class BenchCore:
     # -- the plant step ------------------------------------------------------------------------------
 
     def step(self) -> None:
-        """One plant step: pedals (driver model or replayed trace), plant, sensor."""
+        """One plant step: faults due, pedals (driver model or replayed trace), plant, sensor, integrity."""
+        if self.faults is not None:
+            self.faults.step(self)
         t = self.k * self.dt
         dp = self.vehicle.driver
         u = self.inputs
@@ -151,6 +212,13 @@ class BenchCore:
         )
         s = self.state = self.plant.step(self.state, u)
         self.reading = self.sensor.step(s.master_cylinder_bar, self.dt)
+        ref0 = self._conventional_front_bar
+        ref = self._conventional_front_bar = ref0 + (s.master_cylinder_bar - ref0) * self._alpha_front
+        demand = 0.5 * (ref0 + ref) * self._front_nm_per_bar + s.rear_brake_torque_nm
+        got = s.front_brake_torque_nm + s.rear_brake_torque_nm + s.regen_torque_nm * s.ratio * self._wheel_per_motor_nm
+        self.braking_demand_nm, self.braking_deficit_nm = demand, demand - got
+        braking = ref > self.integrity.braking_bar and s.speed_mps > self.integrity.moving_mps
+        self.integrity.step(t, self.dt, braking, demand, demand - got)
         self.k += 1
         if self.schedule is not None:
             self.target_mps = self.schedule.speed_at(self.k * self.dt)
@@ -196,19 +264,20 @@ class BenchCore:
         counter = self.write()
         if peer is not None:
             peer()
-        if reply_timeout_s is None:
+        if reply_timeout_s is None or counter is None:  # realtime, or a dropped sensor frame: nothing to await
             self.read(now_s)
         elif not self.read(now_s, counter, reply_timeout_s):
             return False
         self.update(now_s)
         return True
 
-    def write(self) -> int:
-        """The bench's frames due in this cycle; returns the sensor frame's alive counter."""
+    def write(self) -> int | None:
+        """The bench's frames due in this cycle; returns the alive counter the sensor frame carried on
+        the wire, None if a fault dropped it (then no BCU answers this cycle in lockstep)."""
         s = self.state
         t = self.k * self.dt
         send = self.port.send_fields
-        counter = 0
+        counter: int | None = 0
         for name in self._sends.due(self.cycles):
             counter = send(name, self._fields[name](s), timestamp=t)
         self.cycles += 1
@@ -242,18 +311,25 @@ class BenchCore:
         """The BCU's frames waiting on the bus (up to timeout_s for the first), decoded and supervised.
         With `echo` (lockstep), wait up to timeout_s for the BCU_BrakeCmd that answers the sensor frame
         with that alive counter; returns whether it came."""
-        receive = self.port.receive
+        port = self.port
         if echo is None:
-            receive(now_s, timeout_s=timeout_s)
+            port.receive(now_s, timeout_s=timeout_s)
             return True
-        answer = self._answer
+        arrivals = port.arrivals
         end = time.monotonic() + timeout_s
         while True:
             remaining = end - time.monotonic()
             if remaining <= 0.0:
                 return False
-            for d in receive(now_s, timeout_s=remaining, until="BCU_BrakeCmd"):
-                if d.name == "BCU_BrakeCmd" and answer.value(d.values, "echo_counter") == echo:
+            before = arrivals.get("BCU_BrakeCmd", 0)
+            port.receive(now_s, timeout_s=remaining, until="BCU_BrakeCmd")
+            if arrivals.get("BCU_BrakeCmd", 0) > before:
+                # the answer is its arrival, whatever a fault did to it (supervision judges the content);
+                # its echo is read off the raw bytes, a frame too short to hold it answers this cycle
+                raw = port.last_arrival["BCU_BrakeCmd"]
+                if len(raw) < self._echo_bytes:
+                    return True
+                if (int.from_bytes(raw, "little") >> self._echo_shift) & self._echo_mask == echo:
                     return True
 
     def update(self, now_s: float) -> None:
@@ -261,6 +337,15 @@ class BenchCore:
         sup = self.port.supervisor
         sup.poll(now_s)
         self.bcu_healthy = healthy = sup.healthy
+        status = self.port.latest.get("BCU_Status")
+        if status is not None and status is not self._status_seen:  # a new BCU_Status: what the BCU says of itself
+            self._status_seen = status
+            fields = self._status.from_wire(status.values)
+            self.bcu_mode = fields["mode"]
+            self.bcu_fault_episodes = max(self.bcu_fault_episodes, fields["fault_count"])
+            self._bcu_was_active = self._bcu_was_active or self.bcu_mode == 1
+        if self.bcu_mode == 2 and self._bcu_was_active:  # not its start-up, before its inputs first passed
+            self.bcu_failsafe_s += self.can_period_s
         cmd = self.port.fields("BCU_BrakeCmd")
         regulate = cmd is not None and cmd["regulate"]  # what the BCU last asked for
         request = cmd["front_pressure_bar"] if cmd is not None else 0.0

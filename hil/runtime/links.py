@@ -171,9 +171,9 @@ def _embedded_lockstep(r: LinkRequest) -> BcuLink:
 
     def answer() -> bool:
         nonlocal cycle
-        answered = node.lockstep_cycle(cycle)
-        cycle += answered  # as in serve_lockstep: only answered cycles count
-        return answered
+        node.lockstep_cycle(cycle, timer=True)  # a cycle of the bench's is one of the BCU's, frame or not
+        cycle += 1
+        return True
 
     def halt() -> None:
         node.port.close()

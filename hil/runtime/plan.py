@@ -11,10 +11,12 @@ from pathlib import Path
 from hil.config import BenchConfig, ScenarioConfig, VehicleConfig
 from hil.data import project_dir
 from hil.errors import ConfigError
+from hil.faults import FaultError, check_faults
 from hil.io.files.config import load_scenario, load_vehicle, resolve_vehicle
 from hil.io.files.schedule import load_schedule
 from hil.plant.driving_schedule import Schedule
 from hil.runtime import replay
+from hil.runtime.bench import CYCLE_MESSAGE
 
 SCENARIO_DIR = project_dir("configs") / "scenarios"
 
@@ -80,5 +82,21 @@ def plan(bench: BenchConfig, scenario: ScenarioConfig | None, scenario_dir: Path
             assert schedule is not None  # a scenario has a schedule or a trace (ScenarioConfig checks)
             whole = schedule.duration_s
         steps = int(round((scenario.duration_s or whole) * bench.plant_rate_hz))
+    if scenario is not None and scenario.faults:
+        assert steps is not None
+        _check_faults(bench, scenario, steps / bench.plant_rate_hz)
     grade = math.atan(scenario.grade_pct / 100.0) if scenario else 0.0
     return RunPlan(vehicle_path, vehicle, algorithm, schedule, trace, soc, grade, steps)
+
+
+def _check_faults(bench: BenchConfig, scenario: ScenarioConfig, duration_s: float) -> None:
+    where = f"scenario {scenario.name}"
+    check_faults(scenario.faults, where, duration_s)
+    if bench.clock != "lockstep" or bench.bcu.mode == "embedded":
+        return
+    for i, f in enumerate(scenario.faults):
+        if f.target == "can" and f.kind == "drop" and f.params["message"] == CYCLE_MESSAGE:
+            raise FaultError(
+                f"{where}: faults[{i}] ({f.name}): a lockstep BCU of its own process answers each {CYCLE_MESSAGE} "
+                "frame, so it cannot run a cycle whose frame was dropped: use --clock realtime or --bcu embedded"
+            )

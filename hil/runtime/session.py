@@ -97,7 +97,9 @@ def run(
             iface,
         ):
             config["bus"] = iface
-            core = BenchCore(p.vehicle, bench, port, p.schedule, soc, p.grade_rad, p.trace.pedals if p.trace else None)
+            pedals = p.trace.pedals if p.trace else None
+            faults = scenario.faults if scenario else ()
+            core = BenchCore(p.vehicle, bench, port, p.schedule, soc, p.grade_rad, pedals, faults)
             try:
                 port.tap = None  # the CAN log starts with the run: no start-up frames at t = 0 in it
                 if bench.clock == "lockstep":

@@ -54,14 +54,22 @@ def summarize(
         checks.append(
             f"stopped at t = {core.t:.2f} s of {planned_steps * core.dt:.2f} s: the scenario did not run to its end"
         )
-    if counts["timeout"]:
-        checks.append(f"the BCU's commands timed out {counts['timeout']} times (fail-safe: no regen)")
     e2e = port.e2e_errors + counts["counter"] + counts["invalid"]
-    if e2e:
-        checks.append(f"{e2e} BCU frames failed E2E or range checks")
+    # with faults injected, what the bench and the BCU detect is the expected reaction: the scenario's
+    # criteria judge it; without, any of it fails the run
+    if core.faults is None:
+        if counts["timeout"]:
+            checks.append(f"the BCU's commands timed out {counts['timeout']} times (fail-safe: no regen)")
+        if e2e:
+            checks.append(f"{e2e} BCU frames failed E2E or range checks")
+        if core.bcu_failsafe_s > 0.0:
+            checks.append(f"the BCU reported fail-safe for {core.bcu_failsafe_s:.2f} s (BCU_Status)")
     if scenario is not None and core.tracking.max_kmh > scenario.max_speed_error_kmh:
         checks.append(f"speed error {core.tracking.max_kmh:.2f} km/h above {scenario.max_speed_error_kmh:g}")
     e = energy(core.state)
+    faults = core.faults.report(core.t) if core.faults is not None else []
+    started = [f for f in faults if f["start_s"] is not None]
+    reactions = [f["reaction_s"] for f in started if f["reaction_s"] is not None]
     return {
         "scenario": scenario.name if scenario else None,
         "clock": timing.clock,
@@ -87,6 +95,16 @@ def summarize(
         "bcu_timeouts": counts["timeout"],
         "valve_fallbacks": core.valve.fallbacks,
         "pump_starts": core.pump.starts,
+        "braking_deficit_max_pct": core.integrity.max_pct,
+        "braking_deficit_s": round(core.integrity.deficit_s, 6),
+        "braking_deficit_episodes": core.integrity.episodes,
+        "bcu_failsafe_s": round(core.bcu_failsafe_s, 6),
+        "bcu_fault_episodes": core.bcu_fault_episodes,
+        "can_frames_dropped": port.frames_dropped,
+        "fault_reaction_max_s": max(reactions, default=0.0),
+        "faults_undetected": len(started) - len(reactions),
+        "faults": faults,
+        "fault_hits": dict(port.faults.hits),
         "interrupted": interrupted,
         "verdict": "fail" if checks else "pass",
         "failed_checks": checks,

@@ -10,6 +10,7 @@ from typing import Any
 import can
 
 from hil.io.can.codec import COUNTER_MODULO, Codec, Decoded, FrameError
+from hil.io.can.faults import FrameFaults
 from hil.io.can.signals import SignalMap
 from hil.io.can.supervision import Supervisor
 
@@ -45,7 +46,8 @@ class CyclicMessage:
 
 
 class CanPort:
-    """Bus, codec and supervision of one node. The bus is received, not made, here."""
+    """Bus, codec and supervision of one node. The bus is received, not made, here. Frame faults
+    (hil/io/can/faults.py) are injected here, on whatever transport: `faults.start(FrameFault(...))`."""
 
     def __init__(
         self,
@@ -75,8 +77,12 @@ class CanPort:
         self.latest: dict[str, Decoded] = {}  # newest usable frame of each input
         self._tx_counter: dict[str, int] = {}
         self._cyclic: list[CyclicMessage] = []
+        self.faults = FrameFaults(codec)
         self.frames_tx = 0
         self.frames_rx = 0
+        self.frames_dropped = 0  # frames a tx fault kept off the wire
+        self.arrivals: dict[str, int] = {}  # frames of each input and monitored message, good or bad
+        self.last_arrival: dict[str, bytes] = {}  # the newest one's data as received (before rx faults)
 
     def next_counter(self, name: str) -> int:
         """The alive counter for the next frame of `name` (and advance it)."""
@@ -84,16 +90,27 @@ class CanPort:
         self._tx_counter[name] = (k + 1) % COUNTER_MODULO
         return k
 
-    def send(self, name: str, values: Mapping[str, float], counter: int | None = None, timestamp: float = 0.0) -> int:
+    def send(
+        self, name: str, values: Mapping[str, float], counter: int | None = None, timestamp: float = 0.0
+    ) -> int | None:
         """Send one frame of DBC signal values now, with the message's next alive counter (or the one
-        given); returns the counter."""
+        given); returns the counter on the wire, or None if a fault dropped the frame (counted in
+        frames_dropped: not sent, tapped or counted in frames_tx)."""
         k = self.next_counter(name) if counter is None else counter
         spec = self.codec.spec(name)
+        if self.faults.idle:
+            data = self.codec.encode(name, values, k)
+        else:
+            out = self.faults.outgoing(name, values, k)
+            if out is None:
+                self.frames_dropped += 1
+                return None
+            data, k = out
         msg = can.Message(
             timestamp=timestamp,
             arbitration_id=spec.frame_id,
             is_extended_id=False,
-            data=self.codec.encode(name, values, k),
+            data=data,
             is_rx=False,
         )
         self.bus.send(msg)
@@ -104,7 +121,7 @@ class CanPort:
 
     def send_fields(
         self, name: str, fields: Mapping[str, Any], counter: int | None = None, timestamp: float = 0.0
-    ) -> int:
+    ) -> int | None:
         """send() of named field values (hil/io/can/signals.py converts them to the DBC's units)."""
         return self.send(name, self._maps[name].to_wire(fields), counter, timestamp)
 
@@ -127,10 +144,24 @@ class CanPort:
 
     def receive(self, now_s: float, timeout_s: float = 0.0, until: str | None = None) -> list[Decoded]:
         """Take every frame waiting on the bus (blocking up to timeout_s for the first one), decode and
-        supervise the inputs, keep the newest usable one of each; other nodes' frames and our own
-        echo are ignored. With `until`, return as soon as that input has arrived (lockstep)."""
+        supervise the inputs, keep the newest usable one of each (and the newest decodable frame of
+        each monitored message); other nodes' frames and our own echo are ignored. Returns the usable
+        input frames taken.
+
+        Every frame of an input or monitored message is counted in `arrivals` and its data kept in
+        `last_arrival` as it came off the bus, whether it is good or bad, before the rx faults
+        (`faults`) and decoding. A frame an rx fault drops is then neither tapped, counted in frames_rx
+        nor decoded; one it changes goes on changed.
+
+        With `until` (lockstep), wait up to timeout_s for each next frame and return as soon as a
+        frame of that message has arrived, whatever its validity (bad CRC, length, counter or range,
+        or dropped by an rx fault): in a lockstep cycle the answer to the cycle is its arrival, and
+        supervision judges its content. Whether it was usable is whether it is in the returned list."""
         got: list[Decoded] = []
         wait = timeout_s
+        faults = self.faults
+        arrivals = self.arrivals
+        last_arrival = self.last_arrival
         while True:
             msg = self.bus.recv(wait)
             if msg is None:
@@ -140,11 +171,28 @@ class CanPort:
             if spec is None:
                 watched = self._monitor.get(msg.arbitration_id)
                 if watched is not None:
-                    msg.timestamp = now_s
-                    self._keep_monitored(watched.name, msg)
+                    name = watched.name
+                    arrivals[name] = arrivals.get(name, 0) + 1
+                    last_arrival[name] = bytes(msg.data)
+                    taken = msg if faults.idle else faults.incoming(msg)
+                    if taken is not None:
+                        taken.timestamp = now_s
+                        self._keep_monitored(name, taken)
+                    if name == until:
+                        return got
                 continue
             if msg.is_error_frame or msg.is_remote_frame:
                 continue
+            name = spec.name
+            arrivals[name] = arrivals.get(name, 0) + 1
+            last_arrival[name] = bytes(msg.data)
+            if not faults.idle:
+                taken = faults.incoming(msg)
+                if taken is None:
+                    if name == until:
+                        return got
+                    continue
+                msg = taken
             self.frames_rx += 1
             if self.tap is not None:
                 msg.timestamp = now_s  # the node's time base, the same as its own frames'
@@ -153,13 +201,13 @@ class CanPort:
                 d = self.codec.decode(msg.arbitration_id, msg.data)
             except FrameError as e:
                 self.e2e_errors += 1
-                self.supervisor.frame_bad(now_s, spec.name, e.kind)
-                continue
-            if self.supervisor.frame_ok(now_s, spec.name, d.counter, d.in_range):
-                self.latest[spec.name] = d
-                got.append(d)
-                if spec.name == until:
-                    return got
+                self.supervisor.frame_bad(now_s, name, e.kind)
+            else:
+                if self.supervisor.frame_ok(now_s, name, d.counter, d.in_range):
+                    self.latest[name] = d
+                    got.append(d)
+            if name == until:
+                return got
 
     def _keep_monitored(self, name: str, msg: can.Message) -> None:
         self.frames_rx += 1

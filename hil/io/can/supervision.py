@@ -76,19 +76,17 @@ class Supervisor:
     def frame_ok(self, now_s: float, name: str, counter: int | None, valid: bool = True) -> bool:
         """A frame of input `name` decoded with a good CRC; returns whether its values may be used."""
         st = self.inputs[name]
-        if (
-            counter is not None
-            and st.last_counter is not None
-            and st.last_ok_s is not None
-            and now_s - st.last_ok_s <= st.timeout_s
-        ):
+        if counter is not None and st.last_counter is not None:
             delta = (counter - st.last_counter) % COUNTER_MODULO
             if delta == 0:
+                # the same counter again is never fresh, however long since the last good frame: a frozen
+                # sender keeps sending it, and only a new counter may count as good again
                 st.repeats += 1
                 if st.repeats > self.max_repeats:
                     self._fault(st, Fault.COUNTER, f"alive counter frozen at {counter}")
                 return False
-            if delta > self.max_counter_delta:
+            fresh = st.last_ok_s is not None and now_s - st.last_ok_s <= st.timeout_s
+            if fresh and delta > self.max_counter_delta:
                 self._fault(st, Fault.COUNTER, f"alive counter jumped {st.last_counter} -> {counter}")
                 st.last_counter = counter
                 st.repeats = 0

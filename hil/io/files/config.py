@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 import re
 from pathlib import Path
@@ -18,6 +19,7 @@ from hil.config import (
     vehicle_from_mapping,
 )
 from hil.data import project_dir
+from hil.faults import BusInfo
 from hil.params import ConfigError
 from hil.plant.driving_schedule import BUILTIN
 
@@ -108,10 +110,12 @@ def load_scenario(path: str | os.PathLike[str]) -> ScenarioConfig:
     """A scenario file; its criteria are checked against the recorded signals and summary keys here,
     so a misspelt signal fails before the run, not after it."""
     from hil.criteria import parse_criteria
+    from hil.faults import parse_faults
     from hil.io.record.schema import COLUMNS, SUMMARY_KEYS
 
     data = read_yaml(path)
     criteria = data.pop("criteria", None) if isinstance(data, dict) else None
+    faults = data.pop("faults", None) if isinstance(data, dict) else None
     scenario = scenario_from_mapping(data, str(path))
     if scenario.vehicle is not None:
         _check_vehicle(path, scenario.vehicle)
@@ -119,4 +123,16 @@ def load_scenario(path: str | os.PathLike[str]) -> ScenarioConfig:
         raise ConfigError(
             f"{path}: schedule: {scenario.schedule!r} is neither a builtin ({', '.join(BUILTIN)}) nor a .csv file"
         )
-    return dataclasses.replace(scenario, criteria=parse_criteria(criteria, str(path), COLUMNS, SUMMARY_KEYS))
+    return dataclasses.replace(
+        scenario,
+        criteria=parse_criteria(criteria, str(path), COLUMNS, SUMMARY_KEYS),
+        faults=parse_faults(faults, str(path), COLUMNS, bus_info(), scenario.duration_s),
+    )
+
+
+@functools.cache
+def bus_info() -> dict[str, BusInfo]:
+    """What a fault may name of the project's DBC: each message, who sends it, its signals and SNAs."""
+    from hil.io.can.codec import Codec
+
+    return {s.name: BusInfo("BENCH" in (s.message.senders or ()), s.payload, frozenset(s.sna)) for s in Codec().specs}

@@ -21,6 +21,8 @@ class BenchView(Protocol):
     inputs: PlantInputs
     reading: float  # the emulated sensor's master cylinder reading; NaN: not available
     bcu_healthy: bool
+    braking_demand_nm: float
+    braking_deficit_nm: float
 
 
 class Column(NamedTuple):
@@ -61,6 +63,18 @@ COLUMNS_SPEC: tuple[Column, ...] = (
     Column("front_brake_torque_nm", "N m", "front axle friction torque", "b.state.front_brake_torque_nm"),
     Column("rear_brake_torque_nm", "N m", "rear axle friction torque", "b.state.rear_brake_torque_nm"),
     Column("bcu_healthy", "1", "the BCU's commands pass supervision", "float(b.bcu_healthy)"),
+    Column(
+        "braking_demand_nm",
+        "N m",
+        "the driver's braking: the master cylinder through the conventional brakes, at the wheels",
+        "b.braking_demand_nm",
+    ),
+    Column(
+        "braking_deficit_nm",
+        "N m",
+        "the demand minus what the car got (friction and regen at the wheels); > 0: braking lost",
+        "b.braking_deficit_nm",
+    ),
 )
 COLUMNS: tuple[str, ...] = tuple(c.name for c in COLUMNS_SPEC)
 UNITS: dict[str, str] = {c.name: c.unit for c in COLUMNS_SPEC}
@@ -69,6 +83,15 @@ row: Callable[[BenchView], tuple[float, ...]] = eval(  # our own constant expres
     "lambda b: (" + ", ".join(c.get for c in COLUMNS_SPEC) + ",)", {"KMH_PER_MPS": KMH_PER_MPS, "RPM": RPM}
 )
 row.__doc__ = "One signals.csv row of a BenchView, in COLUMNS order."
+_BY_NAME = {c.name: c for c in COLUMNS_SPEC}
+
+
+def getter(name: str) -> Callable[[BenchView], float]:
+    """One column's getter (a fault's trigger reads it every plant step)."""
+    get: Callable[[BenchView], float] = eval(
+        "lambda b: " + _BY_NAME[name].get, {"KMH_PER_MPS": KMH_PER_MPS, "RPM": RPM}
+    )
+    return get
 
 
 # the numbers of summary.json: what a scenario's criteria may name
@@ -94,4 +117,12 @@ SUMMARY_KEYS = (
     "valve_fallbacks",
     "pump_starts",
     "dropped_records",
+    "braking_deficit_max_pct",
+    "braking_deficit_s",
+    "braking_deficit_episodes",
+    "bcu_failsafe_s",
+    "bcu_fault_episodes",
+    "can_frames_dropped",
+    "fault_reaction_max_s",
+    "faults_undetected",
 )

@@ -7,7 +7,7 @@ import statistics
 
 import pytest
 
-from hil.rig.device import Offset, OpenCircuit, RigDevice, Stuck
+from hil.rig.device import Drift, Fault, Gain, Noise, Offset, OpenCircuit, RigDevice, Saturation, Stuck
 from hil.rig.pressure_sensor import PressureSensor, PressureSensorParams
 from hil.rig.pump_driver import PumpDriver, PumpDriverParams
 from hil.rig.valve_driver import ReducingValveDriver, ReducingValveDriverParams, ValveCommand
@@ -15,13 +15,35 @@ from hil.rig.valve_driver import ReducingValveDriver, ReducingValveDriverParams,
 DT = 1e-3  # the bench loop's step [s]
 
 
+# One instance of every fault kind, each changing the output of any device that takes it on the contract's inputs.
+EXAMPLE_FAULTS: list[Fault] = [
+    Stuck(),
+    OpenCircuit(),
+    Offset(3.0),
+    Gain(1.1),
+    Noise(2.0, seed=5),
+    Drift(50.0),
+    Saturation(120.0),
+]
+
+
 def _run(device: RigDevice, inputs: list[tuple]) -> list:
     return [device.step(*u) for u in inputs]
 
 
+def pytest_generate_tests(metafunc):
+    # `fault` in a contract test: each example of a kind the device's test class declares it takes.
+    if "fault" in metafunc.fixturenames and metafunc.cls is not None and hasattr(metafunc.cls, "fault_kinds"):
+        faults = [f for f in EXAMPLE_FAULTS if type(f) in metafunc.cls.fault_kinds]
+        metafunc.parametrize("fault", faults, ids=repr)
+
+
 class RigDeviceContract:
     """What every emulated rig part must do. Not collected itself; a subclass provides the factory, an input
-    sequence whose healthy output varies, and the device's open-circuit output."""
+    sequence whose healthy output varies, the device's open-circuit output and the fault kinds it takes
+    (`fault` in a test: each of EXAMPLE_FAULTS of those kinds)."""
+
+    fault_kinds: frozenset[type]
 
     def make(self) -> RigDevice:
         raise NotImplementedError
@@ -70,16 +92,30 @@ class RigDeviceContract:
         device.inject(OpenCircuit())
         assert _run(device, u) == [self.open_circuit_output(x) for x in u]
 
-    @pytest.mark.parametrize("fault", [Stuck(), OpenCircuit()], ids=repr)
+    def test_takes_the_declared_fault_kinds(self):
+        device = self.make()
+        assert device.supported_faults == self.fault_kinds
+        assert device.supports_offset is (Offset in self.fault_kinds)
+
     def test_removing_the_fault_restores_normal_behaviour(self, fault):
         # The physics keeps running under the fault: afterwards the device matches a never-faulted twin.
         device, u = self.make(), self.inputs()
+        twin = _run(self.make(), u)
         n = len(u) // 3
         _run(device, u[:n])
         device.inject(fault)
-        _run(device, u[n : 2 * n])
+        faulted = _run(device, u[n : 2 * n])
         device.inject(None)
-        assert _run(device, u[2 * n :]) == _run(self.make(), u)[2 * n :]
+        assert _run(device, u[2 * n :]) == twin[2 * n :]
+        assert faulted != twin[n : 2 * n]  # the fault did act: the check above is not vacuous
+
+    def test_fault_name(self, fault):
+        device = self.make()
+        assert device.fault_name is None
+        device.inject(fault)
+        assert device.fault_name == fault.kind
+        device.inject(None)
+        assert device.fault_name is None
 
     def test_stats_count_steps_and_fault_steps(self):
         device, u = self.make(), self.inputs()
@@ -92,7 +128,7 @@ class RigDeviceContract:
         assert (device.steps, device.fault_steps) == (len(u), 5)
         assert device.stats["steps"] == len(u) and device.stats["fault_steps"] == 5
 
-    @pytest.mark.parametrize("not_a_fault", [Stuck, "stuck", 2.0], ids=repr)
+    @pytest.mark.parametrize("not_a_fault", [Stuck, Gain, "stuck", 2.0], ids=repr)
     def test_inject_rejects_what_is_not_a_fault(self, not_a_fault):
         with pytest.raises(TypeError, match="inject"):
             self.make().inject(not_a_fault)
@@ -106,6 +142,8 @@ def _quiet(**changes) -> PressureSensorParams:
 
 
 class TestPressureSensor(RigDeviceContract):
+    fault_kinds = frozenset({Stuck, Offset, OpenCircuit, Gain, Noise, Drift, Saturation})
+
     def make(self) -> PressureSensor:
         return PressureSensor(PressureSensorParams(), seed=7)
 
@@ -218,6 +256,8 @@ class TestPressureSensor(RigDeviceContract):
 
 
 class TestReducingValveDriver(RigDeviceContract):
+    fault_kinds = frozenset({Stuck, Offset, OpenCircuit})
+
     def make(self) -> ReducingValveDriver:
         return ReducingValveDriver(ReducingValveDriverParams())
 
@@ -305,6 +345,8 @@ def _sawtooth_bar() -> list[float]:
 
 
 class TestPumpDriver(RigDeviceContract):
+    fault_kinds = frozenset({Stuck, OpenCircuit})
+
     def make(self) -> PumpDriver:
         return PumpDriver(PumpDriverParams())
 

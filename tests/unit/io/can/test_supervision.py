@@ -99,3 +99,14 @@ def test_bad_settings_are_rejected():
         sup(timeout_cycles=1)
     with pytest.raises(ValueError):
         sup(max_counter_delta=16)
+
+
+def test_a_frozen_counter_stays_faulted_however_long_it_goes_on():
+    # the matrix case sensor_frame_frozen: once the timeout had passed since the last good frame, the frozen
+    # frame used to count as fresh again, so the BCU left fail-safe every ~60 ms with a hung sender
+    s = sup()
+    feed(s, 0, 5)  # healthy, last counter 4
+    used = feed(s, 5, 200, counter0=4, step=0)  # the sender's application hangs for 2 s
+    assert not any(used) and not s.healthy and s.faults & Fault.COUNTER
+    assert s.counts()["episodes"] == 1
+    assert feed(s, 205, 2, counter0=5) == [True, True] and s.healthy  # it comes back: two new counters

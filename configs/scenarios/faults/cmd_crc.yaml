@@ -1,0 +1,41 @@
+name: cmd_crc
+description: 'BCU_BrakeCmd with a bad CRC: the bench rejects it -> pass-through'
+schedule: paper
+vehicle: yeo2002_10kw
+algorithm: I
+duration_s: 45.0
+faults:
+- target: can
+  kind: corrupt_crc
+  message: BCU_BrakeCmd
+  at_s: 38.0
+  until_s: 40.0
+criteria:
+- name: detected
+  description: the bench or the BCU reports the fault within 20 ms
+  summary: fault_reaction_max_s
+  max: 0.02
+- name: nothing_undetected
+  summary: faults_undetected
+  max: 0
+- name: no_regen
+  description: no regen once the fault is seen
+  signal: regen_request_nm
+  stat: max
+  window_s:
+  - 38.02
+  - 40.0
+  max: 0.0
+- name: front_follows_master
+  description: the valve passes the master cylinder through
+  signal: valve_active
+  stat: max
+  window_s:
+  - 38.02
+  - 40.0
+  max: 0.0
+- name: braking_kept
+  description: the car gets the braking the driver asks for (beyond the tolerance
+    of two CAN cycles and the valve's lag)
+  summary: braking_deficit_s
+  max: 0.05

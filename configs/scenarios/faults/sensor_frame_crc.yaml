@@ -1,0 +1,41 @@
+name: sensor_frame_crc
+description: 'BENCH_Sensor with a bad CRC: the BCU rejects it -> fail-safe'
+schedule: paper
+vehicle: yeo2002_10kw
+algorithm: I
+duration_s: 45.0
+faults:
+- target: can
+  kind: corrupt_crc
+  message: BENCH_Sensor
+  at_s: 38.0
+  until_s: 40.0
+criteria:
+- name: detected
+  description: the bench or the BCU reports the fault within 50 ms
+  summary: fault_reaction_max_s
+  max: 0.05
+- name: nothing_undetected
+  summary: faults_undetected
+  max: 0
+- name: no_regen
+  description: no regen once the fault is seen
+  signal: regen_request_nm
+  stat: max
+  window_s:
+  - 38.1
+  - 40.0
+  max: 0.0
+- name: front_follows_master
+  description: the valve passes the master cylinder through
+  signal: valve_active
+  stat: max
+  window_s:
+  - 38.1
+  - 40.0
+  max: 0.0
+- name: braking_kept
+  description: the car gets the braking the driver asks for (beyond the tolerance
+    of two CAN cycles and the valve's lag)
+  summary: braking_deficit_s
+  max: 0.05

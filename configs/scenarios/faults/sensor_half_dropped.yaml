@@ -1,0 +1,26 @@
+name: sensor_half_dropped
+description: 'every other BENCH_Sensor lost: within the BCU''s timeout, tolerated'
+schedule: paper
+vehicle: yeo2002_10kw
+algorithm: I
+duration_s: 45.0
+faults:
+- target: can
+  kind: drop
+  message: BENCH_Sensor
+  every: 2
+  at_s: 38.0
+  until_s: 40.0
+criteria:
+- name: no_failsafe
+  description: the loss stays within what supervision tolerates
+  summary: bcu_failsafe_s
+  max: 0.0
+- name: no_timeout
+  summary: bcu_timeouts
+  max: 0
+- name: braking_kept
+  description: the car gets the braking the driver asks for (beyond the tolerance
+    of two CAN cycles and the valve's lag)
+  summary: braking_deficit_s
+  max: 0.05

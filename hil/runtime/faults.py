@@ -1,0 +1,132 @@
+"""A run's faults in time: started and ended on their targets as simulated time passes, and what was seen
+of each (when it began, when it ended, when the bench or the BCU first reported trouble)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from hil.faults import Fault
+from hil.io.can.faults import FrameFault
+from hil.io.can.port import CanPort
+from hil.io.record import schema
+from hil.rig import device
+from hil.rig.pressure_sensor import PressureSensor
+
+
+class FaultedBench(schema.BenchView, Protocol):
+    """What the schedule reaches of the bench (hil.runtime.bench.BenchCore): its targets, what it knows
+    of the BCU, and the recorded signals a trigger reads."""
+
+    sensor: PressureSensor
+    port: CanPort
+    bcu_mode: int
+
+
+def sensor_fault(f: Fault) -> device.Fault:
+    """The rig model's fault for a pressure_sensor fault."""
+    p = f.params
+    made: dict[str, Callable[[], device.Fault]] = {
+        "stuck": device.Stuck,
+        "offset": lambda: device.Offset(p["bar"]),
+        "gain": lambda: device.Gain(p["factor"]),
+        "noise": lambda: device.Noise(p["std_bar"], p["seed"]),
+        "drift": lambda: device.Drift(p["bar_per_s"]),
+        "open_circuit": device.OpenCircuit,
+        "saturation": lambda: device.Saturation(p["max_bar"]),
+    }
+    return made[f.kind]()
+
+
+def frame_fault(f: Fault, bench_sends: bool) -> FrameFault:
+    """The port's fault for a can fault (tx: a frame the bench sends; rx: one it receives)."""
+    p = f.params
+    return FrameFault(
+        p["message"],
+        f.kind,
+        "tx" if bench_sends else "rx",
+        every=p.get("every", 1),
+        probability=p.get("probability", 1.0),
+        seed=p.get("seed", 0),
+        signal=p.get("signal") or None,
+    )
+
+
+@dataclass
+class _Active:
+    fault: Fault
+    index: int
+    start_s: float | None = None
+    end_s: float | None = None
+    detected_s: float | None = None
+    undo: Callable[[], None] | None = None
+
+
+class FaultSchedule:
+    """Checked once per plant step (before it): starts a fault at its at_s or when its trigger first
+    holds, ends it after for_s or at until_s (or never: the run's end), and notes when the bench's
+    supervision or the BCU (BCU_Status fail-safe) first saw trouble after the start."""
+
+    def __init__(self, faults: tuple[Fault, ...], bench_sends: Callable[[str], bool]) -> None:
+        self._all = [_Active(f, i) for i, f in enumerate(faults)]
+        self._pending = list(self._all)
+        self._running: list[_Active] = []
+        self._bench_sends = bench_sends
+        self._triggers = {a.index: schema.getter(a.fault.when.signal) for a in self._all if a.fault.when is not None}
+
+    def step(self, bench: FaultedBench) -> None:
+        t = bench.t
+        for a in list(self._running):
+            f = a.fault
+            if a.detected_s is None and (not bench.bcu_healthy or bench.bcu_mode == 2):
+                a.detected_s = t
+            assert a.start_s is not None
+            end = a.start_s + f.for_s if f.for_s is not None else f.until_s
+            if end is not None and t >= end - 1e-9:
+                self._stop(a, t)
+        for a in list(self._pending):
+            f = a.fault
+            if f.at_s is not None:
+                due = t >= f.at_s - 1e-9
+            else:
+                assert f.when is not None
+                x = self._triggers[a.index](bench)
+                due = x > f.when.value if f.when.above else x < f.when.value
+            if due:
+                self._start(a, bench, t)
+
+    def _start(self, a: _Active, bench: FaultedBench, t: float) -> None:
+        f = a.fault
+        self._pending.remove(a)
+        self._running.append(a)
+        a.start_s = t
+        if f.target == "pressure_sensor":
+            bench.sensor.inject(sensor_fault(f))
+            a.undo = lambda: bench.sensor.inject(None)
+        else:
+            ff = frame_fault(f, self._bench_sends(f.params["message"]))
+            bench.port.faults.start(ff)
+            a.undo = lambda: bench.port.faults.stop(ff)
+
+    def _stop(self, a: _Active, t: float) -> None:
+        self._running.remove(a)
+        a.end_s = t
+        if a.undo is not None:
+            a.undo()
+
+    def report(self, end_s: float) -> list[dict[str, Any]]:
+        """Every fault with its start, end (the run's end if still active) and first detection, in seconds;
+        a fault that never started has start_s None."""
+        out = []
+        for a in self._all:
+            row = a.fault.describe()
+            end = a.end_s if a.end_s is not None else (end_s if a.start_s is not None else None)
+            row.update(
+                start_s=a.start_s,
+                end_s=end,
+                detected_s=a.detected_s,
+                reaction_s=None if a.detected_s is None or a.start_s is None else round(a.detected_s - a.start_s, 6),
+            )
+            out.append(row)
+        return out
