@@ -8,13 +8,9 @@ The runs are independent: --jobs N runs N at a time (default: the number of CPUs
 
 from __future__ import annotations
 
-import argparse
-import os
-from pathlib import Path
+import readme_table
 
-from readme_table import ROOT, run_all, write_between
-
-CYCLES = ROOT / "configs" / "scenarios" / "cycles"
+CYCLES = readme_table.ROOT / "configs" / "scenarios" / "cycles"
 BEGIN, END = "<!-- cycle-table:begin (scripts/cycle_table.py) -->", "<!-- cycle-table:end -->"
 ORDER = ("udds", "hwfet", "us06", "wltc3b", "nedc")
 
@@ -40,22 +36,7 @@ def table(summaries: dict[str, dict]) -> str:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="runs at a time (default: %(default)s)")
-    ap.add_argument("--runs", type=Path, help="keep the run records here")
-    ap.add_argument("--print-only", action="store_true", help="print the table, leave README.md alone")
-    ap.add_argument(
-        "--from-records",
-        type=Path,
-        metavar="DIR",
-        help="make the table from the records of an earlier --runs DIR instead of running",
-    )
-    args = ap.parse_args()
-    scenarios = sorted(CYCLES.glob("*.yaml"))
-    text = table(run_all(scenarios, args.jobs, args.runs, args.from_records))
-    print(text)
-    if not args.print_only:
-        write_between(BEGIN, END, text)
+    readme_table.main(__doc__ or "", CYCLES, table, BEGIN, END)
 
 
 if __name__ == "__main__":

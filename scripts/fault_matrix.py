@@ -10,17 +10,14 @@ directory, removed afterwards).
 
 from __future__ import annotations
 
-import argparse
-import os
-from pathlib import Path
+import readme_table
+import yaml
 
-from readme_table import ROOT, run_all, write_between
-
-FAULTS = ROOT / "configs" / "scenarios" / "faults"
+FAULTS = readme_table.ROOT / "configs" / "scenarios" / "faults"
 BEGIN, END = "<!-- fault-matrix:begin (scripts/fault_matrix.py) -->", "<!-- fault-matrix:end -->"
 
 
-def table(summaries: dict[str, dict], descriptions: dict[str, str]) -> str:
+def table(summaries: dict[str, dict]) -> str:
     rows = [
         "| scenario | fault | expected | seen after [ms] | braking lost [s] | largest deficit [%] | BCU fail-safe [s] "
         "| verdict |",
@@ -28,31 +25,19 @@ def table(summaries: dict[str, dict], descriptions: dict[str, str]) -> str:
     ]
     for name in sorted(summaries):
         s = summaries[name]
+        expected = yaml.safe_load((FAULTS / f"{name}.yaml").read_text(encoding="utf-8"))["description"]
         (fault,) = s["faults"]
         seen = "-" if fault["reaction_s"] is None else f"{fault['reaction_s'] * 1e3:.0f}"
         lost = s["braking_deficit_s"]
         rows.append(
-            f"| `{name}` | {fault['name']} | {descriptions[name]} | {seen} | {lost:.2f} "
+            f"| `{name}` | {fault['name']} | {expected} | {seen} | {lost:.2f} "
             f"| {s['braking_deficit_max_pct'] if lost else 0.0:.0f} | {s['bcu_failsafe_s']:.2f} | {s['verdict']} |"
         )
     return "\n".join(rows)
 
 
 def main() -> None:
-    import yaml
-
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="runs at a time (default: %(default)s)")
-    ap.add_argument("--runs", type=Path, help="keep the run records here")
-    ap.add_argument("--print-only", action="store_true", help="print the table, leave README.md alone")
-    ap.add_argument("--from-records", type=Path, metavar="DIR", help="the records of an earlier --runs DIR")
-    args = ap.parse_args()
-    scenarios = sorted(FAULTS.glob("*.yaml"))
-    descriptions = {s.stem: yaml.safe_load(s.read_text(encoding="utf-8"))["description"] for s in scenarios}
-    text = table(run_all(scenarios, args.jobs, args.runs, args.from_records), descriptions)
-    print(text)
-    if not args.print_only:
-        write_between(BEGIN, END, text)
+    readme_table.main(__doc__ or "", FAULTS, table, BEGIN, END)
 
 
 if __name__ == "__main__":

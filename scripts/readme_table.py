@@ -3,12 +3,14 @@ a table between two markers of README.md. Imported by scripts/cycle_table.py and
 
 from __future__ import annotations
 
+import argparse
 import json
+import os
 import re
 import subprocess
 import sys
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -49,3 +51,18 @@ def write_between(begin: str, end: str, text: str) -> None:
         re.sub(re.escape(begin) + ".*?" + re.escape(end), lambda _: block, readme, flags=re.S), encoding="utf-8"
     )
     print(f"{README}: table updated")
+
+
+def main(doc: str, folder: Path, table: Callable[[dict[str, dict]], str], begin: str, end: str) -> None:
+    """The command line of a table script: run every scenario of `folder` (or read earlier records), print
+    the table made of their summaries, and put it into README.md between the markers."""
+    ap = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="runs at a time (default: %(default)s)")
+    ap.add_argument("--runs", type=Path, help="keep the run records here")
+    ap.add_argument("--print-only", action="store_true", help="print the table, leave README.md alone")
+    ap.add_argument("--from-records", type=Path, metavar="DIR", help="the records of an earlier --runs DIR")
+    args = ap.parse_args()
+    text = table(run_all(sorted(folder.glob("*.yaml")), args.jobs, args.runs, args.from_records))
+    print(text)
+    if not args.print_only:
+        write_between(begin, end, text)
