@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, fields
-from typing import Any, ClassVar, Generic, ParamSpec, TypeVar, get_args
+from typing import ClassVar, Generic, ParamSpec, TypeVar, get_args
 
 from hil.params import require
 
@@ -138,17 +138,6 @@ class RigDevice(ABC, Generic[P, Out]):
     """
 
     supported_faults: ClassVar[frozenset[type[Fault]]] = frozenset({Stuck, Offset, OpenCircuit})
-    # The older spelling, still honoured: a subclass setting it to False drops Offset from supported_faults.
-    # Kept equal to `Offset in supported_faults` for every class.
-    supports_offset: ClassVar[bool] = True
-
-    def __init_subclass__(cls, **kwargs: Any) -> None:
-        super().__init_subclass__(**kwargs)
-        if "supports_offset" in cls.__dict__ and "supported_faults" not in cls.__dict__:
-            cls.supported_faults = (
-                cls.supported_faults | {Offset} if cls.supports_offset else cls.supported_faults - {Offset}
-            )
-        cls.supports_offset = Offset in cls.supported_faults
 
     def __init__(self) -> None:
         self._power_on()

@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 
 from hil.params import check_fields, param, require
-from hil.rig.device import RigDevice
+from hil.rig.device import OpenCircuit, RigDevice, Stuck
 
 
 @dataclass(frozen=True)
@@ -39,7 +39,7 @@ class PumpDriver(RigDevice[[float, float], bool]):
     output). `starts` counts off -> on transitions of the driven output.
     """
 
-    supports_offset = False
+    supported_faults = frozenset({Stuck, OpenCircuit})  # on/off: no pressure to offset
 
     def __init__(self, params: PumpDriverParams | None = None) -> None:
         self.params = params if params is not None else PumpDriverParams()

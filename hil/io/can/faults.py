@@ -29,11 +29,6 @@ _E2E_KINDS = ("corrupt_crc", "freeze_counter")  # meaningless on a frame without
 MAX_CLASSIC_LENGTH = 8
 
 
-def raw_counter(data: bytes | bytearray) -> int | None:
-    """The E2E profile 2 alive counter of raw frame data (low nibble of byte 1); None below 2 bytes."""
-    return data[1] & 0x0F if len(data) >= 2 else None
-
-
 def wrong_length(length: int) -> int:
     """The length wrong_dlc gives a frame of DBC length `length`: one byte more, or one less for an
     8-byte frame (never below the 2 bytes that hold the CRC and the counter)."""
@@ -163,11 +158,6 @@ class FrameFaults:
             rx = self._rx.get(spec.frame_id)
             if rx is not None and rx.fault == fault:
                 del self._rx[spec.frame_id]
-
-    def clear(self) -> None:
-        """Stop every fault."""
-        self._tx.clear()
-        self._rx.clear()
 
     @property
     def idle(self) -> bool:

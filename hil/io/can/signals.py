@@ -92,7 +92,7 @@ class MessageMap:
     """One message's fields: named values to the DBC's signals and back (on every frame: the identity
     conversions are skipped, not called)."""
 
-    __slots__ = ("name", "spec", "fields", "_to", "_from", "_by_name")
+    __slots__ = ("name", "spec", "fields", "_to", "_from")
 
     def __init__(self, spec: MessageSpec, fields: tuple[Field, ...]) -> None:
         self.name = spec.name
@@ -100,7 +100,6 @@ class MessageMap:
         self.fields = fields
         self._to = tuple((f.signal, f.name, None if f.to_wire is _same else f.to_wire) for f in fields)
         self._from = tuple((f.signal, f.name, None if f.from_wire is _same else f.from_wire) for f in fields)
-        self._by_name = {f.name: f for f in fields}
 
     def to_wire(self, values: Mapping[str, Any]) -> dict[str, float]:
         """Named values (every field of the message) as the DBC's physical values."""
@@ -117,12 +116,6 @@ class MessageMap:
             x = values[signal]
             out[name] = x if convert is None or x != x else convert(x)
         return out
-
-    def value(self, values: Mapping[str, float], name: str) -> Any:
-        """One field of a decoded frame."""
-        f = self._by_name[name]
-        x = values[f.signal]
-        return x if x != x else f.from_wire(x)
 
 
 class SignalMap:

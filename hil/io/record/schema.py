@@ -77,7 +77,6 @@ COLUMNS_SPEC: tuple[Column, ...] = (
     ),
 )
 COLUMNS: tuple[str, ...] = tuple(c.name for c in COLUMNS_SPEC)
-UNITS: dict[str, str] = {c.name: c.unit for c in COLUMNS_SPEC}
 # one function for the whole row, made from the getters once: a row costs what a hand-written tuple does
 row: Callable[[BenchView], tuple[float, ...]] = eval(  # our own constant expressions
     "lambda b: (" + ", ".join(c.get for c in COLUMNS_SPEC) + ",)", {"KMH_PER_MPS": KMH_PER_MPS, "RPM": RPM}

@@ -95,7 +95,6 @@ class RigDeviceContract:
     def test_takes_the_declared_fault_kinds(self):
         device = self.make()
         assert device.supported_faults == self.fault_kinds
-        assert device.supports_offset is (Offset in self.fault_kinds)
 
     def test_removing_the_fault_restores_normal_behaviour(self, fault):
         # The physics keeps running under the fault: afterwards the device matches a never-faulted twin.

@@ -276,18 +276,13 @@ class _Probe(RigDevice[[float], float]):
         return out + amount_bar
 
 
-def test_supports_offset_false_still_drops_offset():
+def test_a_device_takes_only_the_kinds_it_lists():
     class NoOffset(_Probe):
-        supports_offset = False
-
-    class NoOffsetEither(_Probe):
         supported_faults = frozenset({Stuck, OpenCircuit})
 
-    for cls in (NoOffset, NoOffsetEither):
-        assert cls.supported_faults == {Stuck, OpenCircuit} and cls.supports_offset is False
-        with pytest.raises(ValueError, match="Offset does not apply"):
-            cls().inject(Offset(1.0))
-    assert _Probe.supported_faults == {Stuck, Offset, OpenCircuit} and _Probe.supports_offset is True
+    with pytest.raises(ValueError, match="Offset does not apply"):
+        NoOffset().inject(Offset(1.0))
+    assert _Probe.supported_faults == {Stuck, Offset, OpenCircuit}
     assert PumpDriver.supported_faults == {Stuck, OpenCircuit}
 
 

@@ -14,7 +14,7 @@ import pytest
 from hil.errors import DbcError
 from hil.io.can.bus import BusSettings, open_bus
 from hil.io.can.codec import Codec, FrameError
-from hil.io.can.faults import RX_KINDS, TX_KINDS, FrameFault, FrameFaults, raw_counter, wrong_length
+from hil.io.can.faults import RX_KINDS, TX_KINDS, FrameFault, FrameFaults, wrong_length
 from hil.io.can.port import CanPort
 from hil.io.can.supervision import Fault
 
@@ -546,9 +546,5 @@ def test_every_kind_of_each_direction_is_accepted():
     assert FrameFault("BENCH_Sensor", "drop", probability=1.0).probability == 1.0
 
 
-def test_raw_counter():
-    assert raw_counter(bytes((0x12, 0xA7, 0, 0))) == 7
-    assert raw_counter(bytearray((0, 0x0F))) == 15
-    assert raw_counter(b"\x01") is None and raw_counter(b"") is None
-    data = CODEC.encode("BENCH_Vehicle", VALUES["BENCH_Vehicle"], 11)
-    assert raw_counter(data) == 11
+def raw_counter(data: bytes) -> int:
+    return data[1] & 0x0F  # the E2E profile 2 alive counter: low nibble of byte 1

@@ -52,14 +52,13 @@ def test_not_available_stays_nan_both_ways():
     wire = m.to_wire({"master_cylinder_bar": math.nan})
     d = CODEC.decode(m.spec.frame_id, CODEC.encode("BENCH_Sensor", wire, 0))
     assert math.isnan(m.from_wire(d.values)["master_cylinder_bar"]) and not d.in_range
-    assert math.isnan(m.value(d.values, "master_cylinder_bar"))
 
 
 def test_the_command_echo_is_an_int_and_the_valve_mode_a_bool():
     m = SIGNALS["BCU_BrakeCmd"]
     got = m.from_wire({"EchoCounter": 11.0, "RegenTorqueRequest": 12.5, "FrontPressureRequest": 3.1, "ValveMode": 1.0})
     assert got == {"echo_counter": 11, "regen_torque_nm": 12.5, "front_pressure_bar": 3.1, "regulate": True}
-    assert type(got["echo_counter"]) is int and m.value({"EchoCounter": 3.0}, "echo_counter") == 3
+    assert type(got["echo_counter"]) is int
 
 
 def test_send_schedule_follows_gen_msg_cycle_time():
