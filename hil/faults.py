@@ -14,6 +14,7 @@ from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
+from hil.criteria import Condition
 from hil.errors import ConfigError
 
 
@@ -86,22 +87,13 @@ RX_KINDS = ("drop", "corrupt_crc", "wrong_dlc")  # what can happen to the frames
 _TIMING = ("at_s", "when", "for_s", "until_s")
 
 
-class Trigger(NamedTuple):
-    signal: str  # a recorded signal (hil/io/record/schema.py)
-    above: bool  # True: starts when signal > value; False: when signal < value
-    value: float
-
-    def __str__(self) -> str:
-        return f"{self.signal} {'>' if self.above else '<'} {self.value:g}"
-
-
 @dataclass(frozen=True)
 class Fault:
     target: str
     kind: str
     params: Mapping[str, Any] = field(default_factory=dict)
     at_s: float | None = None  # start at this time, or
-    when: Trigger | None = None  # when this first holds
+    when: Condition | None = None  # when this first holds (a criterion's condition: gt or lt)
     for_s: float | None = None  # end after this long, or
     until_s: float | None = None  # at this time (neither: the run's end)
 
@@ -271,7 +263,7 @@ def _time(at: str, key: str, value: object) -> float | None:
     return x
 
 
-def _trigger(at: str, value: object, signals: Collection[str]) -> Trigger | None:
+def _trigger(at: str, value: object, signals: Collection[str]) -> Condition | None:
     if value is None:
         return None
     if not isinstance(value, dict) or "signal" not in value or len(value) != 2 or not ({"gt", "lt"} & set(value)):
@@ -283,7 +275,7 @@ def _trigger(at: str, value: object, signals: Collection[str]) -> Trigger | None
         raise FaultError(f"{at}: when.signal: unknown signal {signal!r} (known: {', '.join(sorted(signals))})")
     op = "gt" if "gt" in value else "lt"
     x = _number(at, f"when.{op}", value[op], Param("", "threshold", -1e12, 1e12))
-    return Trigger(signal, op == "gt", float(x))
+    return Condition(signal, op, float(x))
 
 
 # --fault TARGET.KIND[:KEY=VALUE,...]@START[+FOR|..UNTIL]; START is seconds or SIGNAL<VALUE / SIGNAL>VALUE

@@ -7,6 +7,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
+from hil.criteria import RELATIONS
 from hil.faults import Fault
 from hil.io.can.faults import FrameFault
 from hil.io.can.port import CanPort
@@ -92,7 +93,7 @@ class FaultSchedule:
             else:
                 assert f.when is not None
                 x = self._triggers[a.index](bench)
-                due = x > f.when.value if f.when.above else x < f.when.value
+                due = RELATIONS[f.when.relation][0](x, f.when.threshold)
             if due:
                 self._start(a, bench, t)
 

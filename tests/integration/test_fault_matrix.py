@@ -14,6 +14,12 @@ ROOT = Path(__file__).resolve().parents[2]
 CASES = sorted((ROOT / "configs" / "scenarios" / "faults").glob("*.yaml"))
 
 
+def _cli(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "hil.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=600
+    )
+
+
 def test_the_matrix_has_at_least_twenty_cases():
     assert len(CASES) >= 20
 
@@ -21,23 +27,7 @@ def test_the_matrix_has_at_least_twenty_cases():
 @pytest.mark.parametrize("case", CASES, ids=lambda p: p.stem)
 def test_fault_case_meets_its_criteria(case: Path, tmp_path: Path) -> None:
     out = tmp_path / case.stem
-    r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "hil.cli",
-            "run",
-            str(case),
-            "--config",
-            str(ROOT / "configs/bench/embedded.yaml"),
-            "--out",
-            str(out),
-        ],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=600,
-    )
+    r = _cli("run", str(case), "--config", str(ROOT / "configs/bench/embedded.yaml"), "--out", str(out))
     assert r.returncode == 0, r.stdout + r.stderr
     s = json.loads((out / "summary.json").read_text())
     assert s["verdict"] == "pass" and s["criteria_verdict"] == "pass"
@@ -45,12 +35,6 @@ def test_fault_case_meets_its_criteria(case: Path, tmp_path: Path) -> None:
     assert fault["start_s"] == pytest.approx(38.0, abs=1e-9) and fault["end_s"] == pytest.approx(40.0, abs=1e-9)
     if fault["detected_s"] is not None:  # seen after it began, within the 2 s it lasted
         assert 0.0 < fault["reaction_s"] <= 0.2
-
-
-def _cli(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "hil.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=600
-    )
 
 
 def _short(tmp_path: Path, faults: str = "") -> Path:

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-from hil.faults import KINDS, FaultError, Trigger, check_faults, fault_from_spec, parse_faults
+from hil.criteria import Condition
+from hil.faults import KINDS, FaultError, check_faults, fault_from_spec, parse_faults
 from hil.io.files.config import bus_info
 from hil.io.record.schema import COLUMNS
 
@@ -35,7 +36,7 @@ def test_a_timed_and_a_triggered_fault():
         2.0,
         None,
     )
-    assert b.when == Trigger("speed_kmh", False, 20.0) and b.params == {
+    assert b.when == Condition("speed_kmh", "lt", 20.0) and b.params == {
         "message": "BCU_BrakeCmd",
         "every": 2,
         "probability": 1.0,
