@@ -24,6 +24,7 @@ class BusConfig:
 
 BCU_MODES = ("embedded", "spawn", "external")
 CLOCKS = ("realtime", "lockstep")
+BLENDINGS = ("closed", "open")
 
 
 @dataclass(frozen=True)
@@ -36,9 +37,16 @@ class BcuConfig:
     timeout_cycles: float = param("input timeout in cycle times of each frame", gt=1)
     reply_timeout_s: float = param("lockstep: how long the bench waits for the BCU's reply to a cycle", gt=0)
     startup_timeout_s: float = param("how long the bench waits for the BCU's first valid command", gt=0)
+    blending: str = param(
+        "closed: the front pressure is lowered by the regen torque the motor applied (BENCH_Motor); "
+        "open: by the torque requested (the paper's form)",
+        default="closed",
+        optional=True,
+    )
 
     def __post_init__(self) -> None:
         require(self.algorithm in ("I", "II"), "algorithm", f"must be I or II, got {self.algorithm!r}")
+        require(self.blending in BLENDINGS, "blending", f"must be closed or open, got {self.blending!r}")
         require(self.mode in BCU_MODES, "mode", f"must be one of {', '.join(BCU_MODES)}, got {self.mode!r}")
 
 
@@ -168,6 +176,9 @@ class ScenarioConfig:
     algorithm: str | None = param(
         "BCU algorithm for this scenario (null: the bench config's)", default=None, optional=True
     )
+    blending: str | None = param(
+        "BCU blending for this scenario, closed or open (null: the bench config's)", default=None, optional=True
+    )
     soc_initial_pct: float | None = param(
         "battery SOC at the start (null: the vehicle's)", ge=0, le=100, default=None, optional=True
     )
@@ -192,6 +203,7 @@ class ScenarioConfig:
 
     def __post_init__(self) -> None:
         require(self.algorithm in (None, "I", "II"), "algorithm", f"must be I, II or null, got {self.algorithm!r}")
+        require(self.blending in (None, *BLENDINGS), "blending", f"must be closed, open or null, got {self.blending!r}")
         require(
             self.schedule is not None or self.driver is not None,
             "schedule",

@@ -58,6 +58,49 @@ KINDS: dict[str, dict[str, tuple[str, dict[str, Param]]]] = {
         "open_circuit": ("a broken wire: the reading is not available (SNA on the bus)", {}),
         "saturation": ("the reading never exceeds a pressure", {"max_bar": Param("bar", "the ceiling", 0.0, 250.0)}),
     },
+    "reducing_valve": {
+        "stuck_closed": ("while it regulates, the front pressure neither rises nor falls", {}),
+        "stuck_at": (
+            "while it regulates, the front pressure goes to a fixed pressure whatever the command",
+            {"bar": Param("bar", "the pressure", 0.0, 250.0)},
+        ),
+        "slow": ("its lag is a factor longer", {"factor": Param("", "the factor", 1.5, 100.0)}),
+        "leak": (
+            "while it regulates, the front pressure leaks away",
+            {"bar_per_s": Param("bar/s", "how fast", 0.1, 1000.0)},
+        ),
+    },
+    "pump": {"fails_to_start": ("the pump is driven but delivers nothing", {})},
+    "accumulator": {
+        "leak": ("fluid leaks from the accumulator", {"cm3_per_s": Param("cm3/s", "how fast", 0.01, 100.0)}),
+        "precharge_loss": (
+            "the gas pre-charge is lost down to a pressure",
+            {"bar": Param("bar", "the pre-charge left", 1.0, 1000.0)},
+        ),
+    },
+    "motor": {
+        "derate": (
+            "the motor's torque is limited (driving and braking)",
+            {"max_nm": Param("N m", "the limit", 0.0, 10_000.0)},
+        ),
+        "no_response": ("the motor applies no torque whatever it is asked", {}),
+        "delay": (
+            "the motor's braking torque follows its request with a first-order lag",
+            {"lag_ms": Param("ms", "the lag's time constant", 1.0, 10_000.0)},
+        ),
+    },
+    "clutch": {
+        "opens_early": (
+            "the clutch opens (no regen) below a vehicle speed above the regen's fade-out V1",
+            {"speed_kmh": Param("km/h", "the speed", 1.0, 200.0)},
+        ),
+    },
+    "battery": {
+        "charge_limit": (
+            "the battery's charge-power limit drops (default: to 0, no regen)",
+            {"limit_w": Param("W", "the limit", 0.0, 1e6, 0.0)},
+        ),
+    },
     "can": {
         "drop": (
             "frames of the message are lost",
@@ -81,9 +124,34 @@ KINDS: dict[str, dict[str, tuple[str, dict[str, Param]]]] = {
             {"message": _MESSAGE, "signal": _SIGNAL},
         ),
         "repeat": ("the previous frame of the message is sent again (sent frames only)", {"message": _MESSAGE}),
+        "delay": (
+            "frames of the message reach the wire (sent) or the bench (received) late, in whole cycles",
+            {"message": _MESSAGE, "delay_ms": Param("ms", "the delay", 1.0, 10_000.0)},
+        ),
+        "silence": ("the bus is silent for the bench: nothing it sends leaves, nothing sent to it arrives", {}),
+        "babble": (
+            "a babbling node floods the message's identifier with random payloads (sent frames only)",
+            {
+                "message": _MESSAGE,
+                "frames": Param("", "frames per CAN cycle", 1, 1000, 10, int),
+                "seed": _SEED,
+            },
+        ),
     },
 }
-RX_KINDS = ("drop", "corrupt_crc", "wrong_dlc")  # what can happen to the frames the bench receives
+KINDS["bcu"] = {
+    "kill": ("the BCU process is killed (SIGKILL): its frames stop for good (spawned BCU)", {}),
+    "stall": ("the BCU process is stopped (SIGSTOP) and continued (SIGCONT) at the fault's end (spawned BCU)", {}),
+    "restart": ("the BCU process is killed and started again (spawned BCU)", {}),
+}
+KINDS["host"] = {
+    "stall": (
+        "the bench's loop stops for a while, as a host that does not schedule it (realtime)",
+        {"ms": Param("ms", "how long", 1.0, 10_000.0)},
+    ),
+}
+PROCESS_TARGETS = ("bcu", "host")  # faults outside the bench's models and port: the session injects them
+RX_KINDS = ("drop", "corrupt_crc", "wrong_dlc", "delay")  # what can happen to the frames the bench receives
 _TIMING = ("at_s", "when", "for_s", "until_s")
 
 
@@ -155,11 +223,16 @@ def check_faults(faults: tuple[Fault, ...], where: str, duration_s: float | None
 
 
 def _target_of(f: Fault) -> str:
-    return f"the {f.params['message']} frames" if f.target == "can" else f"the {f.target}"
+    return f"the {f.params['message']} frames" if "message" in f.params else f"the {f.target}"
 
 
 def _same_target(f: Fault, g: Fault) -> bool:
-    return f.target == g.target and (f.target != "can" or f.params.get("message") == g.params.get("message"))
+    # bus silence is on every frame; a babbling node is another node than the bench's frames it floods
+    if f.target != g.target:
+        return False
+    if f.target != "can" or "silence" in (f.kind, g.kind):
+        return True
+    return f.params.get("message") == g.params.get("message") and (f.kind == "babble") == (g.kind == "babble")
 
 
 def _window(f: Fault) -> tuple[float, float]:
@@ -218,7 +291,7 @@ def _parse_one(item: object, at: str, signals: Collection[str], bus: Mapping[str
             raise FaultError(f"{at}: {key}: missing ({p.doc})")
         else:
             params[key] = p.default
-    if target == "can":
+    if "message" in params:
         _check_message(at, kind, params, bus)
     at_s = _time(at, "at_s", item.get("at_s"))
     when = _trigger(at, item.get("when"), signals)

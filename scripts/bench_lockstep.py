@@ -53,7 +53,7 @@ def budget(cycles: int = 3000) -> None:
     codec = Codec()
     settings = links.embedded_settings()
     port = links.bench_port(settings, codec, bench.bcu.timeout_cycles)
-    link = links.open_link(links.LinkRequest(settings, vehicle, bench.vehicle, "I", "lockstep", bench, codec))
+    link = links.open_link(links.LinkRequest(settings, vehicle, bench.vehicle, "I", "closed", "lockstep", bench, codec))
     peer = link.peer
     assert peer is not None
     core = BenchCore(vehicle, bench, port, load_schedule("udds"), 60.0)

@@ -11,6 +11,7 @@ bus:
 bcu:
   mode: spawn
   algorithm: I          # I: regen limited to the demanded front braking; II: not limited
+  blending: closed      # closed: front lowered by the regen the motor applied; open: by the request (paper)
   timeout_cycles: 5     # input frames missing for 5 cycle times put a node in fail-safe
   reply_timeout_s: 2.0  # lockstep: a BCU that does not answer a cycle in 2 s fails the run
   startup_timeout_s: 30.0

@@ -5,6 +5,7 @@ description: "Fig. 12: 10 kW motor, algorithm I, the paper's two decelerations"
 schedule: paper
 vehicle: yeo2002_10kw
 algorithm: I
+blending: open           # the paper's form: the front is lowered by the regen torque requested
 soc_initial_pct: 60.0
 duration_s: null
 grade_pct: 0.0

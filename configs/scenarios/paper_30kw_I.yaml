@@ -7,6 +7,7 @@ description: "Fig. 13: 30 kW motor, algorithm I, the recorded pedals on the pape
 schedule: paper
 vehicle: yeo2002_30kw
 algorithm: I
+blending: open           # the paper's form: the front is lowered by the regen torque requested
 soc_initial_pct: 60.0
 duration_s: null
 grade_pct: 0.0

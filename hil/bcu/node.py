@@ -12,7 +12,7 @@ from typing import Any, Generic, Protocol, TypeVar
 from hil.bcu import regen
 from hil.bcu.regen import BrakeGeometry, Command, Measurements, RegenParams
 
-INPUTS = ("BENCH_Sensor", "BENCH_Vehicle", "BENCH_Battery")
+INPUTS = ("BENCH_Sensor", "BENCH_Vehicle", "BENCH_Motor", "BENCH_Battery")
 MODE_INIT, MODE_ACTIVE, MODE_FAILSAFE = 0, 1, 2
 COMMAND, STATUS = "BCU_BrakeCmd", "BCU_Status"
 CYCLE_INPUT = "BENCH_Sensor"  # the bench's frame that closes its cycle: a lockstep BCU answers it
@@ -59,11 +59,20 @@ class BcuNode(Generic[PortT]):
     cycle, which a lockstep BCU's supervision counts in."""
 
     def __init__(
-        self, port: PortT, params: RegenParams, geom: BrakeGeometry, algorithm: str, log: logging.Logger | None = None
+        self,
+        port: PortT,
+        params: RegenParams,
+        geom: BrakeGeometry,
+        algorithm: str,
+        blending: str = "closed",
+        log: logging.Logger | None = None,
     ) -> None:
-        if algorithm not in ("I", "II"):
+        if algorithm not in regen.ALGORITHMS:
             raise ValueError(f"algorithm must be I or II, got {algorithm!r}")
+        if blending not in regen.BLENDINGS:
+            raise ValueError(f"blending must be closed or open, got {blending!r}")
         self.port = port
+        self.blending = blending
         self.params = params
         self.geom = geom
         self.algorithm = algorithm
@@ -80,8 +89,8 @@ class BcuNode(Generic[PortT]):
 
     def _measurements(self) -> Measurements | None:
         fields = self.port.fields
-        s, v, b = fields("BENCH_Sensor"), fields("BENCH_Vehicle"), fields("BENCH_Battery")
-        if s is None or v is None or b is None:
+        s, v, b, motor = fields("BENCH_Sensor"), fields("BENCH_Vehicle"), fields("BENCH_Battery"), fields("BENCH_Motor")
+        if s is None or v is None or b is None or motor is None:
             return None
         return Measurements(
             s["master_cylinder_bar"],
@@ -90,6 +99,7 @@ class BcuNode(Generic[PortT]):
             v["ratio"],
             b["soc_pct"],
             b["charge_limit_w"],
+            motor["regen_actual_nm"],
         )
 
     def decide(self, now_s: float) -> Command:
@@ -109,9 +119,11 @@ class BcuNode(Generic[PortT]):
             cmd = regen.PASS_THROUGH._replace(front_pressure_bar=p_m)
         else:
             if self.mode != MODE_ACTIVE:
-                self.log.info("BCU: inputs good, regen algorithm %s active", self.algorithm)
+                self.log.info(
+                    "BCU: inputs good, regen algorithm %s, %s-loop blending, active", self.algorithm, self.blending
+                )
             self.mode = MODE_ACTIVE
-            cmd = regen.command(self.params, self.geom, m, self.algorithm)
+            cmd = regen.command(self.params, self.geom, m, self.algorithm, self.blending)
             if cmd.regen_torque_nm > 0.0:
                 self.stats.regen_cycles += 1
         self.last_command = cmd

@@ -1,4 +1,10 @@
-"""The regenerative braking algorithm of Fig. 4 with the weight factors of Fig. 3, eqs. (1)-(5): pure functions."""
+"""The regenerative braking algorithm of Fig. 4 with the weight factors of Fig. 3, eqs. (1)-(5): pure functions.
+
+Blending, how the front pressure is lowered for the regen torque: "open" is the paper's form, by the
+torque the BCU requests (eqs. (2)-(4) on T_REG); "closed" uses the torque the motor actually applied,
+as the bench reports it (BENCH_Motor), so a motor that applies less than it was asked (clutch open,
+derated, slow) is made up for with front friction within a CAN cycle plus the valve's lag.
+"""
 
 from __future__ import annotations
 
@@ -38,6 +44,7 @@ class Measurements(NamedTuple):
     cvt_ratio: float  # i
     soc_pct: float
     charge_limit_w: float  # battery charge-power limit
+    regen_actual_nm: float = 0.0  # braking torque the motor applied (BENCH_Motor), for closed-loop blending
 
 
 class BrakeGeometry(NamedTuple):
@@ -62,6 +69,8 @@ class Command(NamedTuple):
 
 
 PASS_THROUGH = Command(0.0, 0.0, False, 0.0, 0.0)
+ALGORITHMS = ("I", "II")
+BLENDINGS = ("closed", "open")
 
 
 def w1_soc(p: RegenParams, soc_pct: float) -> float:
@@ -98,17 +107,20 @@ def motor_regen_capability_nm(p: RegenParams, g: BrakeGeometry, motor_speed_rad_
     return envelope if envelope < cap else cap
 
 
-def command(p: RegenParams, g: BrakeGeometry, m: Measurements, algorithm: str) -> Command:
+def command(p: RegenParams, g: BrakeGeometry, m: Measurements, algorithm: str, blending: str = "closed") -> Command:
     """Fig. 4. Algorithm "I" limits the wheel regen torque to the demanded front braking torque, so
     regen plus front friction equals the demand; "II" does not (it over-brakes with a large motor).
 
     Demand: the master cylinder pressure applied evenly front and rear (paper's assumption), so the
     front demand is T_F = P_m A mu 2 r x 2 wheels. T_REG = W1 W2 T_m (1), also within the battery's
     charge-power limit at the motor speed; T_R = i N T_REG (2); dP = T_R / (A mu 2 r) with T_R shared
-    by the two front wheels (3); P_F = max(0, P_m - dP) (4).
+    by the two front wheels (3); P_F = max(0, P_m - dP) (4). Closed-loop blending takes T_R of (3) from
+    the torque the motor applied, i N T_actual, instead of the request (never above it).
     """
-    if algorithm not in ("I", "II"):
+    if algorithm not in ALGORITHMS:
         raise ValueError(f"algorithm must be 'I' or 'II', got {algorithm!r}")
+    if blending not in BLENDINGS:
+        raise ValueError(f"blending must be 'closed' or 'open', got {blending!r}")
     if not all(math.isfinite(x) for x in m):
         # NaN slips through every comparison below; a measurement that is not a number is no basis for regen
         p_m = m.master_cylinder_bar
@@ -130,6 +142,11 @@ def command(p: RegenParams, g: BrakeGeometry, m: Measurements, algorithm: str) -
     if algorithm == "I" and t_r > t_front:
         t_r = t_front
         t_reg = t_r / gear
-    dp = t_r / front_per_bar  # eq. (3): (T_R / 2) / (A mu 2 r)
+    applied = t_r
+    if blending == "closed":  # what the wheels got last cycle, and never more than is asked now
+        actual = gear * m.regen_actual_nm
+        applied = actual if actual < t_r else t_r
+        applied = applied if applied > 0.0 else 0.0
+    dp = applied / front_per_bar  # eq. (3): (T_R / 2) / (A mu 2 r)
     p_f = p_m - dp
     return Command(t_reg, p_f if p_f > 0.0 else 0.0, True, t_r, t_front)

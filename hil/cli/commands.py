@@ -241,10 +241,10 @@ def run(args: argparse.Namespace) -> int:
 
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     scenario, scenario_dir = _scenario(args.scenario)
-    if args.algorithm:
-        import dataclasses
+    import dataclasses
 
-        scenario = dataclasses.replace(scenario, algorithm=args.algorithm)
+    overrides = {k: getattr(args, k) for k in ("algorithm", "blending") if getattr(args, k)}
+    scenario = dataclasses.replace(scenario, **overrides)
     scenario = _with_faults(scenario, args.fault)
     bench, _ = _bench_config(args)
     print(
@@ -336,18 +336,13 @@ def replay(args: argparse.Namespace) -> int:
             ScenarioConfig(
                 f"replay-{trace.stem}",
                 f"replay of {trace.name}",
-                None,
-                None,
-                None,
-                None,
-                None,
-                0.0,
-                args.max_speed_error,
+                max_speed_error_kmh=args.max_speed_error,
                 driver=cfg,
             ),
             None,
         )
-    scenario = dataclasses.replace(scenario, driver=cfg, **({"algorithm": args.algorithm} if args.algorithm else {}))
+    overrides = {k: getattr(args, k) for k in ("algorithm", "blending") if getattr(args, k)}
+    scenario = dataclasses.replace(scenario, driver=cfg, **overrides)
     scenario = _with_faults(scenario, args.fault)
     bench, _ = _bench_config(args)
     if bench.clock == "lockstep" and args.speed != 1.0:
@@ -385,6 +380,7 @@ def bcu(args: argparse.Namespace) -> int:
     bench, settings = _resolve(args, codec.bitrate)
     cfg = load_vehicle(args.vehicle or (bench.vehicle if bench else "yeo2002_10kw"))
     algorithm = args.algorithm or (bench.bcu.algorithm if bench else "I")
+    blending = args.blending or (bench.bcu.blending if bench else "closed")
     timeout_cycles = (
         args.timeout_cycles if args.timeout_cycles is not None else (bench.bcu.timeout_cycles if bench else 5.0)
     )
@@ -394,14 +390,18 @@ def bcu(args: argparse.Namespace) -> int:
             "before the BCU goes fail-safe)"
         )
     try:
-        node = links.bcu_node(settings, codec, cfg, algorithm, timeout_cycles)
+        node = links.bcu_node(settings, codec, cfg, algorithm, timeout_cycles, blending)
     except BusError as e:
         print(f"hil-bench bcu: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
     port = node.port
     log = logging.getLogger("hil.bcu")
     log.info(
-        "BCU up: algorithm %s, %s, %s", algorithm, "lockstep" if args.lockstep else "realtime", settings.describe()
+        "BCU up: algorithm %s, %s blending, %s, %s",
+        algorithm,
+        blending,
+        "lockstep" if args.lockstep else "realtime",
+        settings.describe(),
     )
     try:
         (links.serve_lockstep if args.lockstep else links.serve_realtime)(node, STOP)

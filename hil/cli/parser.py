@@ -65,6 +65,11 @@ def add_run_arguments(
     ap.add_argument("--bcu", choices=("embedded", "spawn", "external"), help="override the config's BCU mode")
     if algorithm:
         ap.add_argument("--algorithm", choices=("I", "II"), help="override the scenario's regen algorithm")
+        ap.add_argument(
+            "--blending",
+            choices=("closed", "open"),
+            help="override the scenario's blending: closed (on the motor's actual torque) or open (the paper's)",
+        )
     ap.add_argument("--out", help=f"record directory (default: {out})")
     ap.add_argument(
         "--fault",
@@ -124,6 +129,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--algorithm",
         choices=("I", "II"),
         help="I limits regen to the demanded front braking; II does not (default: I)",
+    )
+    bcu.add_argument(
+        "--blending",
+        choices=("closed", "open"),
+        help="closed lowers the front pressure by the regen torque the motor applied (BENCH_Motor), open "
+        "by the torque requested, as in the paper (default: closed)",
     )
     bcu.add_argument("--vehicle", help="calibration: the vehicle parameter set (default: yeo2002_10kw)")
     bcu.add_argument("--dbc", help="DBC file (default: the project's dbc/hil_bench.dbc)")

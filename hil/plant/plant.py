@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -99,6 +100,27 @@ class PlantState(NamedTuple):
     accel_mps2: float = 0.0
     front_valve_active: bool = False
     clutch_locked: bool = False
+
+
+class PlantFaults(NamedTuple):
+    """Faults of the plant's parts, as hil/faults.py names them (hil/runtime/faults.py injects them with
+    Plant.inject); every default is the healthy part."""
+
+    valve: str = ""  # the reducing valve while it regulates: "", "stuck_closed" (holds), "stuck_at" (a pressure)
+    valve_stuck_bar: float = 0.0
+    valve_lag_factor: float = 1.0  # its lag times this
+    valve_leak_bar_s: float = 0.0  # the regulated front pressure falls by this
+    pump_dead: bool = False  # driven, but delivers nothing
+    accumulator_leak_cm3_s: float = 0.0  # on top of the steady leakage
+    precharge_bar: float | None = None  # the gas pre-charge lost down to this
+    motor_max_nm: float = math.inf  # derated
+    motor_dead: bool = False  # no torque whatever it is asked
+    motor_lag_s: float = 0.0  # its braking torque follows the request with this first-order lag
+    clutch_open_kmh: float = 0.0  # the clutch opens below this vehicle speed (healthy: at engine idle only)
+    charge_limit_w: float = math.inf  # the battery's charge-power limit at most this
+
+
+HEALTHY = PlantFaults()
 
 
 def signals(p: PlantParams, s: PlantState) -> dict[str, float]:
@@ -363,6 +385,26 @@ class Plant:
         self._aero = 0.5 * vp.air_density_kg_m3 * vp.drag_coefficient * vp.frontal_area_m2
         self._cell_j_per_soc = 3.6e6 * p.battery.capacity_kwh
         self._m_static = p.vehicle.mass_kg + p.vehicle.wheel_inertia_kg_m2 / p.vehicle.tyre_radius_m**2
+        self.inject(HEALTHY)
+
+    def inject(self, faults: PlantFaults) -> None:
+        """The faults of the plant's parts from the next step on (HEALTHY: none)."""
+        p = self.params
+        self.injected = faults
+        self.faults = None if faults == HEALTHY else faults
+        acc = p.accumulator
+        if faults.precharge_bar is not None or faults.accumulator_leak_cm3_s:
+            acc = dataclasses.replace(
+                acc,
+                precharge_bar=acc.precharge_bar
+                if faults.precharge_bar is None
+                else min(faults.precharge_bar, acc.precharge_bar),
+                leakage_cm3_s=acc.leakage_cm3_s + faults.accumulator_leak_cm3_s,
+            )
+        self._accumulator = acc
+        self._alpha_valve_fault = 1.0 - math.exp(-self.dt_s / (p.reducing_valve.lag_s * faults.valve_lag_factor))
+        self._alpha_motor = 1.0 - math.exp(-self.dt_s / faults.motor_lag_s) if faults.motor_lag_s > 0.0 else 1.0
+        self._clutch_open_mps = faults.clutch_open_kmh / 3.6
 
     def _battery_at(self, soc: float) -> tuple[float, float, float, float, float]:
         """OCV, discharge and charge resistance, charge and discharge limit at an SOC: one grid index for
@@ -398,6 +440,16 @@ class Plant:
             0.0,
         )
 
+    def _faulty_valve(self, f: PlantFaults, front0: float, command: float, acc0: float, dt: float) -> float:
+        """The regulated front pressure after one step with the reducing valve's faults."""
+        if f.valve == "stuck_closed":
+            out = front0  # neither fills from the accumulator nor dumps to the reservoir
+        else:
+            target = f.valve_stuck_bar if f.valve == "stuck_at" else command
+            out = regulated_pressure_bar(front0, target, acc0, self._alpha_valve_fault, self._valve_step)
+        out -= f.valve_leak_bar_s * dt
+        return out if out > 0.0 else 0.0
+
     # -- one plant step ----------------------------------------------------------------------------
 
     def step(self, s: PlantState, u: PlantInputs) -> PlantState:
@@ -426,6 +478,7 @@ class Plant:
             loss0,
         ) = s[:18]
         accelerator, brake_force, override, regen_request, valve_active, front_command, pump_on, grade = u
+        f = self.faults  # None: every part healthy (the fast path)
 
         # brake hydraulics: master cylinder, rear line, front via isolation valve or reducing valve
         wb = p.wheel_brakes
@@ -445,7 +498,10 @@ class Plant:
             if p_rear < 1e-9:
                 p_rear = 0.0
         if valve_active:
-            p_front = regulated_pressure_bar(front0, front_command, acc0, self._alpha_valve, self._valve_step)
+            if f is None:
+                p_front = regulated_pressure_bar(front0, front_command, acc0, self._alpha_valve, self._valve_step)
+            else:
+                p_front = self._faulty_valve(f, front0, front_command, acc0, dt)
             if p_front > front0:  # the valve fills the front calipers from the accumulator
                 drawn = wb.front_volume(p_front) - wb.front_volume(front0)
         elif p_mc == 0.0 and front0 == 0.0:
@@ -454,8 +510,8 @@ class Plant:
             p_front = front0 + (p_mc - front0) * self._alpha_front
             if p_front < 1e-9:
                 p_front = 0.0
-        acc = p.accumulator
-        fluid = fluid_step_cm3(acc, fluid0, acc0, pump_on, drawn, dt)
+        acc = self._accumulator
+        fluid = fluid_step_cm3(acc, fluid0, acc0, pump_on and (f is None or not f.pump_dead), drawn, dt)
         p_acc = pressure_bar(acc, fluid)
         if p_front > p_acc and valve_active:
             p_front = p_acc  # the draw just lowered the supply: the valve cannot deliver more than it has
@@ -466,9 +522,14 @@ class Plant:
         # powertrain operating point at the start of the step
         w_wheel_shaft = ratio * self._gear * v
         locked = w_wheel_shaft >= self._w_idle
+        if f is not None and v < self._clutch_open_mps:
+            locked = False
         w = w_wheel_shaft if locked else self._w_idle
         ocv, r_dis, r_chg, chg_lim, dis_lim = self._battery_at(soc)
         t_e_max, m_avail, t_fric = self._shaft_at(w)
+        if f is not None:
+            chg_lim = chg_lim if chg_lim < f.charge_limit_w else f.charge_limit_w
+            m_avail = 0.0 if f.motor_dead else (m_avail if m_avail < f.motor_max_nm else f.motor_max_nm)
         pe = p.engine
         plan = (
             COAST
@@ -490,6 +551,8 @@ class Plant:
             batt_nm = chg_lim / w
             regen_avail = m_avail if m_avail < batt_nm else batt_nm
         regen = regen_request
+        if f is not None and f.motor_lag_s > 0.0:  # a slow motor: its torque follows the request late
+            regen = s.regen_torque_nm + (regen - s.regen_torque_nm) * self._alpha_motor
         regen = regen_avail if regen > regen_avail else (regen if regen > 0.0 else 0.0)
         t_m = plan.motor_torque_nm - regen
         if t_m < -m_avail:

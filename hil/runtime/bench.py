@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,15 +20,16 @@ from hil.plant.plant import Plant, PlantInputs, PlantState
 from hil.rig.pressure_sensor import PressureSensor, PressureSensorParams
 from hil.rig.pump_driver import PumpDriver, PumpDriverParams
 from hil.rig.valve_driver import ReducingValveDriver
-from hil.runtime.faults import FaultSchedule
+from hil.runtime.faults import FaultSchedule, Hook
 from hil.units import KMH_PER_MPS, fraction_to_pct, mps_to_kmh
 
 INPUTS = ("BCU_BrakeCmd",)  # supervised: the valve driver falls back to pass-through when it goes bad
 MONITORED = ("BCU_Status",)
 # the bench's frames in the order they leave within a cycle: the sensor frame last, in lockstep it closes
 # the cycle (the BCU answers it); which are due in a cycle comes from their GenMsgCycleTime
-SENDS = ("BENCH_Vehicle", "BENCH_Battery", "BENCH_Hydraulics", "BENCH_Sensor")
+SENDS = ("BENCH_Vehicle", "BENCH_Motor", "BENCH_Battery", "BENCH_Hydraulics", "BENCH_Sensor")
 CYCLE_MESSAGE = "BENCH_Sensor"  # its cycle time is the bench's CAN cycle
+VALVE_SETTLING_LAGS = 3.0  # a first-order lag is within 5 % of its target after 3 time constants
 
 Peer = Callable[[], object]  # lockstep with the BCU in this process: its cycle, run between write and read
 
@@ -48,8 +49,9 @@ class Pedals:
 class Integrity:
     """Braking integrity, per plant step: the driver's demand (the master cylinder through the conventional
     brakes' gains and lags) against what the car got (friction front and rear, regen at the wheels).
-    A deficit above `threshold` of the demand counts once it has lasted `tolerance_s` (what supervision
-    and the valve need to react: two CAN cycles plus the valve's lag)."""
+    A deficit above `threshold` of the demand counts once it has lasted `tolerance_s`: what supervision
+    and the valve need to react, two CAN cycles plus the valve's lag to within 5 % (three of its time
+    constants, a first-order lag's 5 % settling time; docs/model.md#braking-integrity)."""
 
     tolerance_s: float
     threshold: float = 0.05
@@ -110,6 +112,7 @@ class BenchCore:
         grade_rad: float = 0.0,
         pedals: Pedals | None = None,
         faults: tuple[Fault, ...] = (),
+        fault_hooks: Mapping[str, Hook] | None = None,
     ) -> None:
         self.vehicle = vehicle
         self.dt = 1.0 / bench.plant_rate_hz
@@ -126,6 +129,7 @@ class BenchCore:
         self._sends = SendSchedule((codec.spec(n) for n in SENDS), self.can_period_s)
         self._fields: dict[str, Callable[[PlantState], dict[str, Any]]] = {
             "BENCH_Vehicle": self._vehicle_fields,
+            "BENCH_Motor": self._motor_fields,
             "BENCH_Battery": self._battery_fields,
             "BENCH_Hydraulics": self._hydraulics_fields,
             "BENCH_Sensor": self._sensor_fields,
@@ -156,7 +160,7 @@ class BenchCore:
         self.k = 0  # plant steps done
         self.cycles = 0  # CAN cycles written since the start (or restart_cycles())
         self.tracking = Tracking()
-        self.faults = FaultSchedule(faults, lambda message: message in SENDS) if faults else None
+        self.faults = FaultSchedule(faults, lambda message: message in SENDS, fault_hooks) if faults else None
         # braking integrity: a conventional front line beside the real one, the regen's gain to the wheels
         p = vehicle.plant
         self._front_nm_per_bar = wheel_brakes.axle_torque_nm(p.wheel_brakes, 1.0, True)
@@ -165,7 +169,7 @@ class BenchCore:
             p.vehicle.cvt_efficiency * p.vehicle.final_drive_efficiency
         )
         self._conventional_front_bar = 0.0
-        self.integrity = Integrity(2 * self.can_period_s + p.reducing_valve.lag_s)
+        self.integrity = Integrity(2 * self.can_period_s + VALVE_SETTLING_LAGS * p.reducing_valve.lag_s)
         self.braking_demand_nm = 0.0
         self.braking_deficit_nm = 0.0
         # what the BCU says of itself (BCU_Status): mode 2 is fail-safe
@@ -280,6 +284,8 @@ class BenchCore:
         counter: int | None = 0
         for name in self._sends.due(self.cycles):
             counter = send(name, self._fields[name](s), timestamp=t)
+        if self.faults is not None:
+            self.port.tick(t)  # a babbling node's frames, after the bench's own
         self.cycles += 1
         return counter
 
@@ -290,6 +296,9 @@ class BenchCore:
             "motor_speed_rad_s": s.engine_speed_rad_s,
             "ratio": s.ratio,
         }
+
+    def _motor_fields(self, s: PlantState) -> dict[str, Any]:
+        return {"regen_actual_nm": s.regen_torque_nm}
 
     def _battery_fields(self, s: PlantState) -> dict[str, Any]:
         return {"soc_pct": fraction_to_pct(s.soc), "charge_limit_w": s.charge_limit_w}

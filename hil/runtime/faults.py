@@ -3,15 +3,16 @@ of each (when it began, when it ended, when the bench or the BCU first reported 
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol
 
 from hil.criteria import RELATIONS
 from hil.faults import Fault
-from hil.io.can.faults import FrameFault
+from hil.io.can.faults import ANY_MESSAGE, FrameFault
 from hil.io.can.port import CanPort
 from hil.io.record import schema
+from hil.plant.plant import HEALTHY, Plant
 from hil.rig import device
 from hil.rig.pressure_sensor import PressureSensor
 
@@ -22,6 +23,7 @@ class FaultedBench(schema.BenchView, Protocol):
 
     sensor: PressureSensor
     port: CanPort
+    plant: Plant
     bcu_mode: int
 
 
@@ -40,18 +42,57 @@ def sensor_fault(f: Fault) -> device.Fault:
     return made[f.kind]()
 
 
-def frame_fault(f: Fault, bench_sends: bool) -> FrameFault:
-    """The port's fault for a can fault (tx: a frame the bench sends; rx: one it receives)."""
+def plant_fault(f: Fault) -> dict[str, Any]:
+    """The PlantFaults fields a fault of a plant part sets (hil.plant.plant.PlantFaults)."""
     p = f.params
-    return FrameFault(
-        p["message"],
-        f.kind,
-        "tx" if bench_sends else "rx",
-        every=p.get("every", 1),
-        probability=p.get("probability", 1.0),
-        seed=p.get("seed", 0),
-        signal=p.get("signal") or None,
+    made: dict[tuple[str, str], Callable[[], dict[str, Any]]] = {
+        ("reducing_valve", "stuck_closed"): lambda: {"valve": "stuck_closed"},
+        ("reducing_valve", "stuck_at"): lambda: {"valve": "stuck_at", "valve_stuck_bar": p["bar"]},
+        ("reducing_valve", "slow"): lambda: {"valve_lag_factor": p["factor"]},
+        ("reducing_valve", "leak"): lambda: {"valve_leak_bar_s": p["bar_per_s"]},
+        ("pump", "fails_to_start"): lambda: {"pump_dead": True},
+        ("accumulator", "leak"): lambda: {"accumulator_leak_cm3_s": p["cm3_per_s"]},
+        ("accumulator", "precharge_loss"): lambda: {"precharge_bar": p["bar"]},
+        ("motor", "derate"): lambda: {"motor_max_nm": p["max_nm"]},
+        ("motor", "no_response"): lambda: {"motor_dead": True},
+        ("motor", "delay"): lambda: {"motor_lag_s": p["lag_ms"] / 1e3},
+        ("clutch", "opens_early"): lambda: {"clutch_open_kmh": p["speed_kmh"]},
+        ("battery", "charge_limit"): lambda: {"charge_limit_w": p["limit_w"]},
+    }
+    return made[(f.target, f.kind)]()
+
+
+PLANT_TARGETS = ("reducing_valve", "pump", "accumulator", "motor", "clutch", "battery")
+
+
+def frame_faults(f: Fault, bench_sends: Callable[[str], bool]) -> tuple[FrameFault, ...]:
+    """The port's faults for a can fault (tx: on frames the bench sends; rx: on those it receives);
+    bus silence is both."""
+    p = f.params
+    if f.kind == "silence":
+        return FrameFault(ANY_MESSAGE, "silence", "tx"), FrameFault(ANY_MESSAGE, "silence", "rx")
+    extra: dict[str, Any] = {}
+    if f.kind == "delay":
+        extra["delay_s"] = p["delay_ms"] / 1e3
+    elif f.kind == "babble":
+        extra["burst"] = p["frames"]
+    return (
+        FrameFault(
+            p["message"],
+            f.kind,
+            "tx" if bench_sends(p["message"]) else "rx",
+            every=p.get("every", 1),
+            probability=p.get("probability", 1.0),
+            seed=p.get("seed", 0),
+            signal=p.get("signal") or None,
+            **extra,
+        ),
     )
+
+
+# a fault outside the bench's models and port (hil.faults.PROCESS_TARGETS: the BCU process, the host's
+# loop), injected by whoever owns that part: it starts the fault and returns what ends it (None: nothing)
+Hook = Callable[[Fault], Callable[[], None] | None]
 
 
 @dataclass
@@ -69,7 +110,10 @@ class FaultSchedule:
     holds, ends it after for_s or at until_s (or never: the run's end), and notes when the bench's
     supervision or the BCU (BCU_Status fail-safe) first saw trouble after the start."""
 
-    def __init__(self, faults: tuple[Fault, ...], bench_sends: Callable[[str], bool]) -> None:
+    def __init__(
+        self, faults: tuple[Fault, ...], bench_sends: Callable[[str], bool], hooks: Mapping[str, Hook] | None = None
+    ) -> None:
+        self._hooks = dict(hooks or {})
         self._all = [_Active(f, i) for i, f in enumerate(faults)]
         self._pending = list(self._all)
         self._running: list[_Active] = []
@@ -102,13 +146,26 @@ class FaultSchedule:
         self._pending.remove(a)
         self._running.append(a)
         a.start_s = t
-        if f.target == "pressure_sensor":
+        if f.target in self._hooks:
+            a.undo = self._hooks[f.target](f)
+        elif f.target == "pressure_sensor":
             bench.sensor.inject(sensor_fault(f))
             a.undo = lambda: bench.sensor.inject(None)
+        elif f.target in PLANT_TARGETS:
+            fields = plant_fault(f)
+            plant = bench.plant
+            plant.inject(plant.injected._replace(**fields))
+            a.undo = lambda: plant.inject(plant.injected._replace(**{k: getattr(HEALTHY, k) for k in fields}))
         else:
-            ff = frame_fault(f, self._bench_sends(f.params["message"]))
-            bench.port.faults.start(ff)
-            a.undo = lambda: bench.port.faults.stop(ff)
+            ffs = frame_faults(f, self._bench_sends)
+            for ff in ffs:
+                bench.port.faults.start(ff)
+
+            def undo() -> None:
+                for ff in ffs:
+                    bench.port.faults.stop(ff)
+
+            a.undo = undo
 
     def _stop(self, a: _Active, t: float) -> None:
         self._running.remove(a)

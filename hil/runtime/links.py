@@ -22,10 +22,12 @@ from hil.bcu.node import COMMAND, STATUS, BcuNode
 from hil.bcu.node import INPUTS as BCU_INPUTS
 from hil.bcu.regen import BrakeGeometry
 from hil.config import BenchConfig, VehicleConfig
+from hil.faults import Fault
 from hil.io.can.bus import BusSettings, open_bus
 from hil.io.can.codec import Codec
 from hil.io.can.port import CanPort
 from hil.runtime.bench import INPUTS, MONITORED, Peer
+from hil.runtime.faults import Hook
 from hil.runtime.loop import Ticker
 from hil.units import RPM, kw_to_w
 
@@ -39,8 +41,9 @@ LOCKSTEP_WAIT_S = 0.5  # a lockstep BCU checks for a stop this often while the b
 class BcuLink:
     kind: str  # a key of LINKS
     stop: Callable[[], int | None]  # returns the BCU process's exit code where there is one
-    pid: int | None = None
+    pid: int | None = None  # a spawned BCU's first process (a bcu.restart fault starts another)
     peer: Peer | None = None  # an embedded lockstep BCU's cycle, for the loop to run
+    fault_hook: Hook | None = None  # injects the bcu faults into a BCU process of its own (spawned only)
 
 
 @dataclass(frozen=True)
@@ -51,6 +54,7 @@ class LinkRequest:
     vehicle: VehicleConfig
     vehicle_ref: str  # the vehicle's name or path, for a spawned BCU's command line
     algorithm: str
+    blending: str
     clock: str
     bench: BenchConfig
     codec: Codec
@@ -81,11 +85,16 @@ def bench_port(bus_settings: BusSettings, codec: Codec, timeout_cycles: float, t
 
 
 def bcu_node(
-    bus_settings: BusSettings, codec: Codec, vehicle: VehicleConfig, algorithm: str, timeout_cycles: float
+    bus_settings: BusSettings,
+    codec: Codec,
+    vehicle: VehicleConfig,
+    algorithm: str,
+    timeout_cycles: float,
+    blending: str = "closed",
 ) -> BcuNode[CanPort]:
     """Our BCU on a bus: its port (the bench's frames supervised) and the node, calibrated to `vehicle`."""
     port = CanPort(open_bus(bus_settings), codec, BCU_INPUTS, "BCU", timeout_cycles)
-    return BcuNode(port, vehicle.regen, geometry(vehicle), algorithm)
+    return BcuNode(port, vehicle.regen, geometry(vehicle), algorithm, blending)
 
 
 def serve_realtime(node: BcuNode[CanPort], stop: threading.Event) -> None:
@@ -127,7 +136,7 @@ def serve_lockstep(node: BcuNode[CanPort], stop: threading.Event, wait_s: float 
 
 
 def bcu_argv(
-    settings: BusSettings, vehicle_ref: str, algorithm: str, timeout_cycles: float, lockstep: bool
+    settings: BusSettings, vehicle_ref: str, algorithm: str, timeout_cycles: float, lockstep: bool, blending: str
 ) -> list[str]:
     """The command line of `hil-bench bcu` on the bench's bus."""
     cmd = [
@@ -139,6 +148,8 @@ def bcu_argv(
         settings.interface,
         "--algorithm",
         algorithm,
+        "--blending",
+        blending,
         "--vehicle",
         vehicle_ref,
         "--timeout-cycles",
@@ -166,7 +177,7 @@ def embedded_settings() -> BusSettings:
 def _embedded_lockstep(r: LinkRequest) -> BcuLink:
     """The BCU's cycle run by the bench's loop right after the bench's frames: the two strictly
     alternate, so a thread would add only its hand-over (~50 us a cycle)."""
-    node = bcu_node(r.settings, r.codec, r.vehicle, r.algorithm, r.bench.bcu.timeout_cycles)
+    node = bcu_node(r.settings, r.codec, r.vehicle, r.algorithm, r.bench.bcu.timeout_cycles, r.blending)
     cycle = 0
 
     def answer() -> bool:
@@ -183,7 +194,7 @@ def _embedded_lockstep(r: LinkRequest) -> BcuLink:
 
 def _embedded_thread(r: LinkRequest) -> BcuLink:
     """The BCU on a thread of its own, on its own clock, as `hil-bench bcu` runs it."""
-    node = bcu_node(r.settings, r.codec, r.vehicle, r.algorithm, r.bench.bcu.timeout_cycles)
+    node = bcu_node(r.settings, r.codec, r.vehicle, r.algorithm, r.bench.bcu.timeout_cycles, r.blending)
     stop = threading.Event()
     thread = threading.Thread(target=serve_realtime, args=(node, stop), name="hil-bcu", daemon=True)
     thread.start()
@@ -196,35 +207,124 @@ def _embedded_thread(r: LinkRequest) -> BcuLink:
     return BcuLink("embedded-thread", halt)
 
 
-def _spawned(r: LinkRequest) -> BcuLink:
-    """`hil-bench bcu` as its own process on the same bus (software in the loop)."""
-    cmd = bcu_argv(r.settings, r.vehicle_ref, r.algorithm, r.bench.bcu.timeout_cycles, r.clock == "lockstep")
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    cpu = r.bench.realtime.cpu
-    if cpu is not None:
-        try:
-            os.sched_setaffinity(proc.pid, {cpu})  # one CPU round-trips fastest
-        except OSError as e:
-            log.warning("spawned BCU not pinned to CPU %d: %s", cpu, e)
-    log.info("spawned BCU, pid %d: %s", proc.pid, " ".join(cmd))
-    output: list[str] = []
-    reader = threading.Thread(target=lambda: output.extend(proc.stdout or ()), daemon=True)
-    reader.start()
+RESTART_WAIT_S = 5.0  # a SIGKILLed BCU is reaped within this (on the loop's thread) before its successor starts
+HALT_WAIT_S = 15.0  # a SIGTERMed BCU gets this long to finish before it is killed
 
-    def halt() -> int | None:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGTERM)
+
+class SpawnedBcu:
+    """`hil-bench bcu` as child processes of the bench, one at a time: started (pinned, its output kept),
+    and the bcu faults (hil.faults KINDS["bcu"]) done to it: killed, stopped and continued, started
+    again. halt() stops whichever is current and reaps every one, never waiting for ever."""
+
+    def __init__(self, cmd: list[str], cpu: int | None) -> None:
+        self.cmd, self.cpu = cmd, cpu
+        self.output: list[str] = []  # every process's stdout and stderr, in the order read
+        self.procs: list[subprocess.Popen[str]] = []  # every process started, the current one last
+        self._readers: list[threading.Thread] = []
+        self._lock = threading.Lock()  # the loop's thread injects, the session's halts
+        self._stopped = False  # the current process got SIGSTOP and no SIGCONT yet
+        self._start()
+
+    @property
+    def proc(self) -> subprocess.Popen[str]:
+        return self.procs[-1]
+
+    @property
+    def pids(self) -> list[int]:
+        return [p.pid for p in self.procs]
+
+    def _start(self) -> None:
+        proc = subprocess.Popen(self.cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        if self.cpu is not None:
             try:
-                proc.wait(15)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(5)
-        reader.join(5)
-        for line in output[-5:]:
-            log.info("BCU: %s", line.rstrip())
-        return proc.returncode
+                os.sched_setaffinity(proc.pid, {self.cpu})  # one CPU round-trips fastest
+            except OSError as e:
+                log.warning("spawned BCU not pinned to CPU %d: %s", self.cpu, e)
+        reader = threading.Thread(target=lambda: self.output.extend(proc.stdout or ()), daemon=True)
+        reader.start()
+        self.procs.append(proc)
+        self._readers.append(reader)
+        self._stopped = False
 
-    return BcuLink("spawn", halt, proc.pid)
+    def fault(self, fault: Fault) -> Callable[[], None] | None:
+        """The fault's start (a fault hook, hil.runtime.faults.Hook); returns its end, if it has one."""
+        with self._lock:
+            proc = self.proc
+            if fault.kind == "kill":  # reaped by halt(): no waiting on the loop's thread
+                _signal(proc, signal.SIGKILL)
+                log.warning("fault %s: BCU pid %d killed (SIGKILL)", fault.name, proc.pid)
+                return None
+            if fault.kind == "stall":
+                _signal(proc, signal.SIGSTOP)
+                self._stopped = True
+                log.warning("fault %s: BCU pid %d stopped (SIGSTOP)", fault.name, proc.pid)
+                return lambda: self._resume(fault, proc)
+            if fault.kind == "restart":
+                _signal(proc, signal.SIGKILL)  # a stopped process dies of it too
+                try:
+                    proc.wait(RESTART_WAIT_S)
+                except subprocess.TimeoutExpired:
+                    log.error("fault %s: BCU pid %d not gone %g s after SIGKILL", fault.name, proc.pid, RESTART_WAIT_S)
+                self._start()
+                log.warning(
+                    "fault %s: BCU pid %d killed (SIGKILL), started again as pid %d",
+                    fault.name,
+                    proc.pid,
+                    self.proc.pid,
+                )
+                return None
+        raise ValueError(f"{fault.name}: not a fault of the BCU process (known: kill, stall, restart)")
+
+    def _resume(self, fault: Fault, proc: subprocess.Popen[str]) -> None:
+        with self._lock:
+            _signal(proc, signal.SIGCONT)
+            if proc is self.proc:
+                self._stopped = False
+            log.warning("fault %s ends: BCU pid %d continued (SIGCONT)", fault.name, proc.pid)
+
+    def halt(self) -> int | None:
+        """Stop the current process (a stopped one is continued first, a killed one only reaped) and reap
+        every one; returns the current one's exit code."""
+        with self._lock:
+            proc = self.proc
+            if proc.poll() is None:
+                if self._stopped:
+                    _signal(proc, signal.SIGCONT)  # a stopped process would not act on SIGTERM
+                    self._stopped = False
+                _signal(proc, signal.SIGTERM)
+                try:
+                    proc.wait(HALT_WAIT_S)
+                except subprocess.TimeoutExpired:
+                    log.warning("BCU pid %d still running %g s after SIGTERM: killed", proc.pid, HALT_WAIT_S)
+                    proc.kill()
+                    proc.wait(5)
+            for old in self.procs[:-1]:  # killed by a fault: reaped long since, or now
+                if old.poll() is None:
+                    old.kill()
+                    old.wait(5)
+            for reader in self._readers:
+                reader.join(5)
+            for line in self.output[-5:]:
+                log.info("BCU: %s", line.rstrip())
+            return proc.returncode
+
+
+def _signal(proc: subprocess.Popen[str], sig: int) -> None:
+    """Send sig to proc unless it has been reaped (send_signal checks) or has just gone."""
+    try:
+        proc.send_signal(sig)
+    except ProcessLookupError:
+        pass
+
+
+def _spawned(r: LinkRequest) -> BcuLink:
+    """`hil-bench bcu` as its own process on the same bus (software in the loop); the bcu faults go to it."""
+    cmd = bcu_argv(
+        r.settings, r.vehicle_ref, r.algorithm, r.bench.bcu.timeout_cycles, r.clock == "lockstep", r.blending
+    )
+    bcu = SpawnedBcu(cmd, r.bench.realtime.cpu)
+    log.info("spawned BCU, pid %d: %s", bcu.proc.pid, " ".join(cmd))
+    return BcuLink("spawn", bcu.halt, bcu.proc.pid, fault_hook=bcu.fault)
 
 
 def _external(r: LinkRequest) -> BcuLink:

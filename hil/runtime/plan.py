@@ -11,7 +11,7 @@ from pathlib import Path
 from hil.config import BenchConfig, ScenarioConfig, VehicleConfig
 from hil.data import project_dir
 from hil.errors import ConfigError
-from hil.faults import FaultError, check_faults
+from hil.faults import PROCESS_TARGETS, FaultError, check_faults
 from hil.io.files.config import load_scenario, load_vehicle, resolve_vehicle
 from hil.io.files.schedule import load_schedule
 from hil.plant.driving_schedule import Schedule
@@ -44,6 +44,7 @@ class RunPlan:
     vehicle_path: Path
     vehicle: VehicleConfig
     algorithm: str
+    blending: str
     schedule: Schedule | None
     trace: replay.Replay | None
     soc_pct: float
@@ -57,6 +58,7 @@ def plan(bench: BenchConfig, scenario: ScenarioConfig | None, scenario_dir: Path
     vehicle_path = resolve_vehicle(scenario.vehicle if scenario and scenario.vehicle else bench.vehicle)
     vehicle = load_vehicle(vehicle_path)
     algorithm = scenario.algorithm if scenario and scenario.algorithm else bench.bcu.algorithm
+    blending = scenario.blending if scenario and scenario.blending else bench.bcu.blending
     schedule = None
     if scenario is not None and scenario.schedule is not None:
         ref = Path(scenario.schedule)
@@ -86,17 +88,42 @@ def plan(bench: BenchConfig, scenario: ScenarioConfig | None, scenario_dir: Path
         assert steps is not None
         _check_faults(bench, scenario, steps / bench.plant_rate_hz)
     grade = math.atan(scenario.grade_pct / 100.0) if scenario else 0.0
-    return RunPlan(vehicle_path, vehicle, algorithm, schedule, trace, soc, grade, steps)
+    return RunPlan(vehicle_path, vehicle, algorithm, blending, schedule, trace, soc, grade, steps)
 
 
 def _check_faults(bench: BenchConfig, scenario: ScenarioConfig, duration_s: float) -> None:
     where = f"scenario {scenario.name}"
     check_faults(scenario.faults, where, duration_s)
-    if bench.clock != "lockstep" or bench.bcu.mode == "embedded":
-        return
+    lockstep = bench.clock == "lockstep"
     for i, f in enumerate(scenario.faults):
-        if f.target == "can" and f.kind == "drop" and f.params["message"] == CYCLE_MESSAGE:
+        at = f"{where}: faults[{i}] ({f.name})"
+        if f.target in PROCESS_TARGETS:
+            needs = _process_fault_needs(f.target, bench)
+            if needs:
+                raise FaultError(f"{at}: {needs}")
+        if not (lockstep and f.target == "can"):
+            continue
+        on_cycle = f.params.get("message", CYCLE_MESSAGE) == CYCLE_MESSAGE  # bus silence is on every frame
+        if on_cycle and f.kind == "babble":
             raise FaultError(
-                f"{where}: faults[{i}] ({f.name}): a lockstep BCU of its own process answers each {CYCLE_MESSAGE} "
-                "frame, so it cannot run a cycle whose frame was dropped: use --clock realtime or --bcu embedded"
+                f"{at}: a lockstep BCU answers the first {CYCLE_MESSAGE} frame that arrives, and a babbling node's "
+                "would pass for the bench's: use --clock realtime (or flood another message)"
             )
+        if on_cycle and bench.bcu.mode != "embedded" and f.kind in ("drop", "delay", "silence"):
+            raise FaultError(
+                f"{at}: a lockstep BCU of its own process answers each {CYCLE_MESSAGE} frame, so it cannot "
+                "run a cycle whose frame was dropped or held back: use --clock realtime or --bcu embedded"
+            )
+
+
+def _process_fault_needs(target: str, bench: BenchConfig) -> str | None:
+    """What a bcu or host fault needs of the bench that it lacks (None: nothing): the BCU's faults are
+    done to a process of its own, and both stall or stop what a lockstep run would wait for."""
+    lockstep = bench.clock == "lockstep"
+    why = "the bench waits for the BCU" if target == "bcu" else "simulated time does not stall"
+    if target == "bcu" and bench.bcu.mode != "spawn":
+        text = f"needs a BCU process of its own: --bcu spawn (this bench's BCU is {bench.bcu.mode})"
+        return text + (f" and --clock realtime (in lockstep {why})" if lockstep else "")
+    if lockstep:
+        return f"needs --clock realtime: in lockstep {why}"
+    return None

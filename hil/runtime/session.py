@@ -5,12 +5,14 @@ from __future__ import annotations
 import dataclasses
 import logging
 import threading
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 from hil.config import BenchConfig, ScenarioConfig, VehicleConfig
+from hil.faults import Fault
 from hil.io.can.bus import BusSettings
 from hil.io.can.codec import Codec
 from hil.io.can.port import CanPort
@@ -18,6 +20,7 @@ from hil.io.record.schema import COLUMNS
 from hil.io.record.writer import RecordError, RunRecorder, read_signal_arrays
 from hil.runtime import links, loop
 from hil.runtime.bench import BenchCore
+from hil.runtime.faults import Hook
 from hil.runtime.plan import plan
 from hil.runtime.summary import judge, scenario_rows, summarize
 
@@ -30,6 +33,7 @@ def bench_port(
     vehicle: VehicleConfig,
     vehicle_ref: str,
     algorithm: str,
+    blending: str,
     clock: str,
     codec: Codec,
     tap: Callable | None,
@@ -44,11 +48,32 @@ def bench_port(
     port = links.bench_port(settings, codec, bench.bcu.timeout_cycles, tap)
     link = links.BcuLink("none", lambda: None)
     try:
-        link = links.open_link(links.LinkRequest(settings, vehicle, vehicle_ref, algorithm, clock, bench, codec))
+        link = links.open_link(
+            links.LinkRequest(settings, vehicle, vehicle_ref, algorithm, blending, clock, bench, codec)
+        )
         yield port, link, settings.describe()
     finally:
         link.stop()
         port.close()
+
+
+def host_stall(fault: Fault) -> None:
+    """The host fault (hil.faults KINDS["host"]): its hook sleeps on the caller's thread, which is the
+    loop's (the schedule calls it inside BenchCore.step()), so the realtime loop is not scheduled for
+    `ms`, as on a host busy elsewhere; the loop counts the lateness, overruns and skipped steps as for
+    any stall. Nothing to undo."""
+    ms = fault.params["ms"]
+    log.warning("fault %s: the bench's loop stalls for %g ms", fault.name, ms)
+    time.sleep(ms / 1000.0)
+
+
+def fault_hooks(link: links.BcuLink) -> dict[str, Hook]:
+    """The process faults' hooks (hil.faults.PROCESS_TARGETS) this session has: the host's always, the
+    BCU's where the link has a process to do them to (plan() refused the rest before the run)."""
+    hooks: dict[str, Hook] = {"host": host_stall}
+    if link.fault_hook is not None:
+        hooks["bcu"] = link.fault_hook
+    return hooks
 
 
 def _log_from_here(port: CanPort, tap: Callable) -> None:
@@ -85,13 +110,16 @@ def run(
         "scenario": dataclasses.asdict(scenario) if scenario else None,
         "vehicle": str(vehicle_path),
         "algorithm": algorithm,
+        "blending": p.blending,
         "dbc": str(codec.path),
     }
     error = None
     timing = loop.Timing(bench.clock)
     idle_timing = None
     try:
-        with bench_port(bench, p.vehicle, str(vehicle_path), algorithm, bench.clock, codec, recorder.can) as (
+        with bench_port(
+            bench, p.vehicle, str(vehicle_path), algorithm, p.blending, bench.clock, codec, recorder.can
+        ) as (
             port,
             bcu,
             iface,
@@ -99,7 +127,7 @@ def run(
             config["bus"] = iface
             pedals = p.trace.pedals if p.trace else None
             faults = scenario.faults if scenario else ()
-            core = BenchCore(p.vehicle, bench, port, p.schedule, soc, p.grade_rad, pedals, faults)
+            core = BenchCore(p.vehicle, bench, port, p.schedule, soc, p.grade_rad, pedals, faults, fault_hooks(bcu))
             try:
                 port.tap = None  # the CAN log starts with the run: no start-up frames at t = 0 in it
                 if bench.clock == "lockstep":

@@ -64,6 +64,16 @@ def summarize(
             checks.append(f"{e2e} BCU frames failed E2E or range checks")
         if core.bcu_failsafe_s > 0.0:
             checks.append(f"the BCU reported fail-safe for {core.bcu_failsafe_s:.2f} s (BCU_Status)")
+    # the default braking-integrity criterion: braking lost fails the run, whoever caused it, unless the
+    # scenario judges the deficit itself (a fault whose expected reaction is a bounded deficit)
+    integrity = core.integrity
+    if integrity.deficit_s > 0.0 and not judges_integrity(scenario):
+        checks.append(
+            f"braking lost: the car got {integrity.max_pct:.1f} % less than the driver's demand at worst, "
+            f"{integrity.deficit_s:.3f} s in {integrity.episodes} episodes with a deficit above "
+            f"{100 * integrity.threshold:g} % lasting beyond the {1e3 * integrity.tolerance_s:.0f} ms the BCU "
+            "and the valve may take"
+        )
     if scenario is not None and core.tracking.max_kmh > scenario.max_speed_error_kmh:
         checks.append(f"speed error {core.tracking.max_kmh:.2f} km/h above {scenario.max_speed_error_kmh:g}")
     e = energy(core.state)
@@ -98,6 +108,8 @@ def summarize(
         "braking_deficit_max_pct": core.integrity.max_pct,
         "braking_deficit_s": round(core.integrity.deficit_s, 6),
         "braking_deficit_episodes": core.integrity.episodes,
+        "braking_deficit_tolerance_s": core.integrity.tolerance_s,
+        "braking_integrity": "scenario" if judges_integrity(scenario) else "default",
         "bcu_failsafe_s": round(core.bcu_failsafe_s, 6),
         "bcu_fault_episodes": core.bcu_fault_episodes,
         "can_frames_dropped": port.frames_dropped,
@@ -109,6 +121,19 @@ def summarize(
         "verdict": "fail" if checks else "pass",
         "failed_checks": checks,
     }
+
+
+INTEGRITY_SUBJECTS = frozenset(
+    ("braking_deficit_s", "braking_deficit_max_pct", "braking_deficit_episodes", "braking_deficit_nm")
+)
+
+
+def judges_integrity(scenario: ScenarioConfig | None) -> bool:
+    """Whether the scenario's criteria judge the braking deficit, replacing the default criterion."""
+    return scenario is not None and any(
+        c.summary in INTEGRITY_SUBJECTS or c.signal in INTEGRITY_SUBJECTS or c.minus in INTEGRITY_SUBJECTS
+        for c in scenario.criteria
+    )
 
 
 def scenario_rows(signals: dict[str, np.ndarray], duration_s: float, dt_s: float) -> dict[str, np.ndarray]:

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import yaml
 
 ROOT = Path(__file__).resolve().parents[2]
 CASES = sorted((ROOT / "configs" / "scenarios" / "faults").glob("*.yaml"))
@@ -31,10 +32,13 @@ def test_fault_case_meets_its_criteria(case: Path, tmp_path: Path) -> None:
     assert r.returncode == 0, r.stdout + r.stderr
     s = json.loads((out / "summary.json").read_text())
     assert s["verdict"] == "pass" and s["criteria_verdict"] == "pass"
-    (fault,) = s["faults"]
-    assert fault["start_s"] == pytest.approx(38.0, abs=1e-9) and fault["end_s"] == pytest.approx(40.0, abs=1e-9)
-    if fault["detected_s"] is not None:  # seen after it began, within the 2 s it lasted
-        assert 0.0 < fault["reaction_s"] <= 0.2
+    written = yaml.safe_load(case.read_text())["faults"]
+    assert len(s["faults"]) == len(written)
+    for fault, spec in zip(s["faults"], written, strict=True):  # each began and ended when its scenario says
+        assert fault["start_s"] == pytest.approx(spec["at_s"], abs=1e-9)
+        assert fault["end_s"] == pytest.approx(spec.get("until_s", s["duration_s"]), abs=1e-9)
+        if fault["detected_s"] is not None:  # seen after it began, within the 0.2 s the matrix allows
+            assert 0.0 < fault["reaction_s"] <= 0.2
 
 
 def _short(tmp_path: Path, faults: str = "") -> Path:

@@ -46,14 +46,13 @@ def test_a_timed_and_a_triggered_fault():
 
 
 def test_every_kind_parses_with_its_required_parameters():
-    needs = {"bar": 1.0, "factor": 1.1, "std_bar": 0.5, "bar_per_s": 1.0, "max_bar": 50.0, "message": "BENCH_Sensor"}
     for target, kinds in KINDS.items():
         for kind, (_, spec) in kinds.items():
             item = {
                 "target": target,
                 "kind": kind,
-                "at_s": 1.0,
-                **{k: needs[k] for k, p in spec.items() if p.default is None},
+                "at_s": 1.0,  # each required parameter at its upper bound (a message: the sensor frame)
+                **{k: "BENCH_Sensor" if p.kind is str else p.hi for k, p in spec.items() if p.default is None},
             }
             (f,) = parse(item)
             assert f.kind == kind
@@ -67,7 +66,7 @@ def test_a_signal_defaults_to_the_message_s_first():
 @pytest.mark.parametrize(
     "item, key, words",
     [
-        ({"target": "brakes", "kind": "x", "at_s": 1}, "target", "is not one of pressure_sensor, can"),
+        ({"target": "brakes", "kind": "x", "at_s": 1}, "target", "is not one of pressure_sensor, reducing_valve, pump"),
         ({"target": "pressure_sensor", "kind": "melt", "at_s": 1}, "kind", "is not a pressure_sensor fault"),
         ({"target": "pressure_sensor", "kind": "offset", "at_s": 1}, "bar", "missing"),
         ({"target": "pressure_sensor", "kind": "offset", "bar": 400, "at_s": 1}, "bar", "must be within -250..250 bar"),

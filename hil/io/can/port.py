@@ -47,7 +47,9 @@ class CyclicMessage:
 
 class CanPort:
     """Bus, codec and supervision of one node. The bus is received, not made, here. Frame faults
-    (hil/io/can/faults.py) are injected here, on whatever transport: `faults.start(FrameFault(...))`."""
+    (hil/io/can/faults.py) are injected here, on whatever transport: `faults.start(FrameFault(...))`.
+    Their frame timing follows the node's clock, the `timestamp` given to send() and tick() and the
+    `now_s` given to receive(): a delay holds frames until then, tick() sends the babble."""
 
     def __init__(
         self,
@@ -78,9 +80,11 @@ class CanPort:
         self._tx_counter: dict[str, int] = {}
         self._cyclic: list[CyclicMessage] = []
         self.faults = FrameFaults(codec)
+        self._babble = self.faults.babble  # the very dict: tick()'s one check
         self.frames_tx = 0
         self.frames_rx = 0
-        self.frames_dropped = 0  # frames a tx fault kept off the wire
+        self.frames_dropped = 0  # frames a tx fault (drop, silence) kept off the wire
+        self.frames_delayed = 0  # frames send() gave a tx delay to hold (counted again in frames_tx when out)
         self.arrivals: dict[str, int] = {}  # frames of each input and monitored message, good or bad
         self.last_arrival: dict[str, bytes] = {}  # the newest one's data as received (before rx faults)
 
@@ -95,17 +99,27 @@ class CanPort:
     ) -> int | None:
         """Send one frame of DBC signal values now, with the message's next alive counter (or the one
         given); returns the counter on the wire, or None if a fault dropped the frame (counted in
-        frames_dropped: not sent, tapped or counted in frames_tx)."""
+        frames_dropped: not sent, tapped or counted in frames_tx).
+
+        A tx delay holds the frame (counted in frames_delayed) and puts it on the wire, with its own
+        data and counter, at the first later send() of the message whose timestamp has reached the
+        hold's end; then the counter returned is that of the last frame this call put on the wire, or
+        None if none."""
         k = self.next_counter(name) if counter is None else counter
         spec = self.codec.spec(name)
         if self.faults.idle:
             data = self.codec.encode(name, values, k)
         else:
-            out = self.faults.outgoing(name, values, k)
-            if out is None:
+            frames, held = self.faults.transmit(name, values, k, timestamp)
+            if held:
+                self.frames_delayed += 1
+            elif not frames:
                 self.frames_dropped += 1
+            if not frames:
                 return None
-            data, k = out
+            for data, _ in frames[:-1]:
+                self._put(spec.frame_id, data, timestamp)
+            data, k = frames[-1]
         msg = can.Message(
             timestamp=timestamp,
             arbitration_id=spec.frame_id,
@@ -118,6 +132,26 @@ class CanPort:
         if self.tap is not None:
             self.tap(msg)
         return k
+
+    def _put(self, frame_id: int, data: bytes, timestamp: float) -> None:
+        """One frame on the wire, counted and tapped."""
+        msg = can.Message(timestamp=timestamp, arbitration_id=frame_id, is_extended_id=False, data=data, is_rx=False)
+        self.bus.send(msg)
+        self.frames_tx += 1
+        if self.tap is not None:
+            self.tap(msg)
+
+    def tick(self, timestamp: float = 0.0) -> None:
+        """Once per CAN cycle, after the cycle's frames: every active babble fault sends its burst (its
+        message's id and DLC, seeded random bytes), counted in frames_tx and tapped; a tx silence keeps
+        them off the wire (frames_dropped). Without a babble fault, one attribute check."""
+        if not self._babble:
+            return
+        for frame_id, data in self.faults.babble_frames():
+            if data is None:
+                self.frames_dropped += 1
+            else:
+                self._put(frame_id, data, timestamp)
 
     def send_fields(
         self, name: str, fields: Mapping[str, Any], counter: int | None = None, timestamp: float = 0.0
@@ -132,6 +166,8 @@ class CanPort:
 
     def start_cyclic(self, name: str, fields: Mapping[str, Any]) -> CyclicMessage:
         """Send `name` every DBC cycle time from now on, its field values replaced by update()."""
+        # the frames go out from python-can's timer thread or the kernel, past send(): no tx frame fault
+        # (silence, delay, drop, ...) touches them
         task = CyclicMessage(self.bus, self.signals, name, fields)
         self._cyclic.append(task)
         return task
@@ -151,21 +187,25 @@ class CanPort:
         Every frame of an input or monitored message is counted in `arrivals` and its data kept in
         `last_arrival` as it came off the bus, whether it is good or bad, before the rx faults
         (`faults`) and decoding. A frame an rx fault drops is then neither tapped, counted in frames_rx
-        nor decoded; one it changes goes on changed.
+        nor decoded; one it changes goes on changed. One an rx delay holds is taken (tapped, counted,
+        decoded, supervised and returned) by the first call, at its start or before it returns, whose
+        now_s has reached its arrival's now_s + delay_s, with that call's now_s.
 
         With `until` (lockstep), wait up to timeout_s for each next frame and return as soon as a
         frame of that message has arrived, whatever its validity (bad CRC, length, counter or range,
-        or dropped by an rx fault): in a lockstep cycle the answer to the cycle is its arrival, and
-        supervision judges its content. Whether it was usable is whether it is in the returned list."""
+        dropped or held by an rx fault): in a lockstep cycle the answer to the cycle is its arrival,
+        and supervision judges its content. Whether it was usable is whether it is in the returned list."""
         got: list[Decoded] = []
         wait = timeout_s
         faults = self.faults
         arrivals = self.arrivals
         last_arrival = self.last_arrival
+        if faults.held_rx:
+            self._release(now_s, got)
         while True:
             msg = self.bus.recv(wait)
             if msg is None:
-                return got
+                break
             wait = 0.0 if until is None else timeout_s
             spec = self._inputs.get(msg.arbitration_id)
             if spec is None:
@@ -174,12 +214,12 @@ class CanPort:
                     name = watched.name
                     arrivals[name] = arrivals.get(name, 0) + 1
                     last_arrival[name] = bytes(msg.data)
-                    taken = msg if faults.idle else faults.incoming(msg)
+                    taken = msg if faults.idle else faults.incoming(msg, now_s)
                     if taken is not None:
                         taken.timestamp = now_s
                         self._keep_monitored(name, taken)
                     if name == until:
-                        return got
+                        break
                 continue
             if msg.is_error_frame or msg.is_remote_frame:
                 continue
@@ -187,27 +227,45 @@ class CanPort:
             arrivals[name] = arrivals.get(name, 0) + 1
             last_arrival[name] = bytes(msg.data)
             if not faults.idle:
-                taken = faults.incoming(msg)
+                taken = faults.incoming(msg, now_s)
                 if taken is None:
                     if name == until:
-                        return got
+                        break
                     continue
                 msg = taken
-            self.frames_rx += 1
-            if self.tap is not None:
-                msg.timestamp = now_s  # the node's time base, the same as its own frames'
-                self.tap(msg)
-            try:
-                d = self.codec.decode(msg.arbitration_id, msg.data)
-            except FrameError as e:
-                self.e2e_errors += 1
-                self.supervisor.frame_bad(now_s, name, e.kind)
-            else:
-                if self.supervisor.frame_ok(now_s, name, d.counter, d.in_range):
-                    self.latest[name] = d
-                    got.append(d)
+            self._take(name, msg, now_s, got)
             if name == until:
-                return got
+                break
+        if faults.held_rx:
+            self._release(now_s, got)
+        return got
+
+    def _take(self, name: str, msg: can.Message, now_s: float, got: list[Decoded]) -> None:
+        """An input frame past the rx faults: tapped, decoded, supervised, kept and added to `got` if usable."""
+        self.frames_rx += 1
+        if self.tap is not None:
+            msg.timestamp = now_s  # the node's time base, the same as its own frames'
+            self.tap(msg)
+        try:
+            d = self.codec.decode(msg.arbitration_id, msg.data)
+        except FrameError as e:
+            self.e2e_errors += 1
+            self.supervisor.frame_bad(now_s, name, e.kind)
+        else:
+            if self.supervisor.frame_ok(now_s, name, d.counter, d.in_range):
+                self.latest[name] = d
+                got.append(d)
+
+    def _release(self, now_s: float, got: list[Decoded]) -> None:
+        """Take the frames an rx delay held that are due at now_s, in arrival order."""
+        for msg in self.faults.release(now_s):
+            spec = self._inputs.get(msg.arbitration_id)
+            if spec is not None:
+                self._take(spec.name, msg, now_s, got)
+            else:
+                watched = self._monitor[msg.arbitration_id]
+                msg.timestamp = now_s
+                self._keep_monitored(watched.name, msg)
 
     def _keep_monitored(self, name: str, msg: can.Message) -> None:
         self.frames_rx += 1

@@ -57,6 +57,7 @@ FIELDS: dict[str, tuple[Field, ...]] = {
         _f("MotorSpeed", "motor_speed_rad_s", units.rad_s_to_rpm, units.rpm_to_rad_s),
         _f("CvtRatio", "ratio"),
     ),
+    "BENCH_Motor": (_f("RegenTorqueActual", "regen_actual_nm"),),
     "BENCH_Battery": (
         _f("BatterySoc", "soc_pct"),
         _f("ChargePowerLimit", "charge_limit_w", units.w_to_kw, units.kw_to_w),

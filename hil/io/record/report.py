@@ -6,13 +6,17 @@ import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import yaml
 
 from hil.errors import HilError
 from hil.io.record.writer import CONFIG_YAML, SIGNALS_CSV, SUMMARY_JSON, read_signal_arrays
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 # the columns the figure needs; every one is in hil.io.record.schema.COLUMNS
 NEEDED = (
@@ -29,6 +33,13 @@ NEEDED = (
 )
 TARGET_TOLERANCE_KMH = 0.5  # two runs of one schedule record the same target, up to sampling
 MISSING_MPL = "matplotlib is needed for reports: pip install matplotlib"
+# fault windows: pale shades under the curves, the first ones unlike the first three runs' C0, C1, C2
+FAULT_COLOURS = ("tab:red", "tab:purple", "tab:olive", "tab:cyan", "tab:brown", "tab:pink", "tab:gray", "tab:green")
+FAULT_ALPHA = 0.15
+FAULT_SPAN_GID, FAULT_DETECTED_GID = "fault-window", "fault-detected"  # to find the artists again (SVG ids too)
+# what a fault was told to do, not what came of it: two runs of one fault schedule may start it at other times
+FAULT_SCHEDULE_KEYS = ("name", "target", "kind", "params", "at_s", "when", "for_s", "until_s")
+FAULT_TABLE = ("name", "start_s", "end_s", "detected_s", "reaction_s")
 
 
 class ReportError(HilError, ValueError):
@@ -62,6 +73,23 @@ class Run:
     @property
     def label(self) -> str:
         return f"{self.scenario}, {self.vehicle}, algorithm {self.algorithm}"
+
+    @property
+    def faults(self) -> list[dict[str, Any]]:
+        """The summary's fault rows; a record from before fault injection has no "faults" at all."""
+        faults = self.summary.get("faults")
+        return [f for f in faults if isinstance(f, dict)] if isinstance(faults, list) else []
+
+
+@dataclass(frozen=True)
+class FaultSpan:
+    """One started fault of one run as the figure shades it."""
+
+    label: str
+    colour: str
+    start_s: float
+    end_s: float
+    detected_s: float | None
 
 
 def load_run(run_dir: Path) -> Run:
@@ -108,8 +136,12 @@ def check_comparable(runs: Sequence[Run]) -> None:
             raise ReportError(f"{r.path}: target speed differs from {first.path}'s: not the same schedule")
 
 
+def _is_number(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
 def _fmt(x: Any, digits: int) -> str:
-    return f"{x:.{digits}f}" if isinstance(x, (int, float)) and not isinstance(x, bool) else "n/a"
+    return f"{x:.{digits}f}" if _is_number(x) else "n/a"
 
 
 def regen_share_pct(summary: dict[str, Any]) -> float | None:
@@ -120,12 +152,48 @@ def regen_share_pct(summary: dict[str, Any]) -> float | None:
     return 100.0 * regen / braking
 
 
-def _figure(runs: Sequence[Run], path: Path, title: str) -> None:
+def run_labels(runs: Sequence[Run]) -> list[str]:
+    labels = [r.label for r in runs]
+    if len(set(labels)) < len(labels):  # two runs of one setup: tell them apart by directory
+        labels = [f"{lab} [{r.path.name}]" for lab, r in zip(labels, runs)]
+    return labels
+
+
+def fault_spans(runs: Sequence[Run]) -> list[FaultSpan]:
+    """Every started fault of every run; one colour per fault, named by the run too when the runs
+    were not given the same faults (else one fault of two runs would look like one window)."""
+    schedules = [[tuple(repr(f.get(k)) for k in FAULT_SCHEDULE_KEYS) for f in r.faults] for r in runs]
+    same = all(sc == schedules[0] for sc in schedules[1:])
+    colours: dict[str, str] = {}
+    spans = []
+    for run, run_label in zip(runs, run_labels(runs)):
+        for f in run.faults:
+            if not _is_number(f.get("start_s")):
+                continue  # never started: nothing to shade
+            name = str(f.get("name") or "fault")
+            label = name if same else f"{name} ({run_label})"
+            colour = colours.setdefault(label, FAULT_COLOURS[len(colours) % len(FAULT_COLOURS)])
+            end = f["end_s"] if _is_number(f.get("end_s")) else run.signals["t_s"][-1]  # still active at the end
+            detected = float(f["detected_s"]) if _is_number(f.get("detected_s")) else None
+            spans.append(FaultSpan(label, colour, float(f["start_s"]), float(end), detected))
+    return spans
+
+
+def _shade_faults(ax: Axes, spans: Sequence[FaultSpan]) -> None:
+    for sp in spans:  # under the grid and the curves
+        ax.axvspan(sp.start_s, sp.end_s, color=sp.colour, alpha=FAULT_ALPHA, lw=0, zorder=0, gid=FAULT_SPAN_GID)
+        if sp.detected_s is not None:
+            ax.axvline(sp.detected_s, color=sp.colour, lw=0.8, zorder=1, gid=FAULT_DETECTED_GID)
+
+
+def build_figure(runs: Sequence[Run], title: str) -> Figure:
+    """The report's figure, not yet saved: a test can look at its artists."""
     try:
         from matplotlib.figure import Figure  # no pyplot: no global state, no GUI backend
     except ImportError:
         raise ReportError(MISSING_MPL) from None
     from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
 
     fig = Figure(figsize=(10, 12), dpi=120, layout="constrained")
     axes = fig.subplots(5, 1, sharex=True)
@@ -156,12 +224,14 @@ def _figure(runs: Sequence[Run], path: Path, title: str) -> None:
         ("(e) CVT ratio", "ratio [-]", [("ratio", 1, "-", "CVT ratio", thin)]),
     ]
     first = runs[0].signals
+    spans = fault_spans(runs)
     axes[0].plot(first["t_s"], first["target_speed_kmh"], color="black", ls="--", lw=1.2, zorder=3)
     for ax, (name, ylabel, lines) in zip(axes, panels):
         for run, colour in zip(runs, colours):
             s = run.signals
             for col, sign, ls, _, style in lines:
                 ax.plot(s["t_s"], sign * s[col], color=colour, ls=ls, **style)
+        _shade_faults(ax, spans)
         ax.set_title(name, loc="left", fontsize=10)
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.4)
@@ -174,18 +244,51 @@ def _figure(runs: Sequence[Run], path: Path, title: str) -> None:
     axes[1].axhline(0.0, color="black", lw=0.6)
     axes[-1].set_xlabel("time [s]")
     axes[-1].set_xlim(min(0.0, *(r.signals["t_s"][0] for r in runs)), max(r.signals["t_s"][-1] for r in runs))
-    labels = [r.label for r in runs]
-    if len(set(labels)) < len(labels):  # two runs of one setup: tell them apart by directory
-        labels = [f"{lab} [{r.path.name}]" for lab, r in zip(labels, runs)]
     fig.suptitle(title, fontsize=12)
-    fig.legend(
-        handles=[Line2D([], [], color=c, lw=2, label=lab) for lab, c in zip(labels, colours)],
-        loc="outside lower center",
-        ncol=min(len(runs), 2),
-        fontsize=9,
-        frameon=False,
-    )
-    fig.savefig(path, dpi=120)
+    handles: list[Line2D | Patch] = [
+        Line2D([], [], color=c, lw=2, label=lab) for lab, c in zip(run_labels(runs), colours)
+    ]
+    shades = {sp.label: sp.colour for sp in spans}  # each fault once, however many windows it has
+    handles += [Patch(color=c, alpha=FAULT_ALPHA, lw=0, label=f"fault: {lab}") for lab, c in shades.items()]
+    if any(sp.detected_s is not None for sp in spans):
+        handles.append(Line2D([], [], color="grey", lw=0.8, label="fault detected"))
+    fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 2), fontsize=9, frameon=False)
+    return fig
+
+
+def _figure(runs: Sequence[Run], path: Path, title: str) -> None:
+    build_figure(runs, title).savefig(path, dpi=120)
+
+
+def _row(cells: Sequence[str]) -> str:
+    return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
+
+
+def _faults_md(run: Run) -> list[str]:
+    """A table of the run's faults, the never started ones too (start_s n/a): nothing for a run without."""
+    if not run.faults:
+        return []
+    out = ["", f"## {run.path.name}: faults", "", _row(FAULT_TABLE), "|" + " --- |" * len(FAULT_TABLE)]
+    for f in run.faults:
+        out.append(_row([str(f.get("name") or "?"), *(_fmt(f.get(k), 3) for k in FAULT_TABLE[1:])]))
+    return out
+
+
+def _checks_md(run: Run) -> list[str]:
+    criteria, failed = run.summary.get("criteria"), run.summary.get("failed_checks")
+    if not criteria and not failed:
+        return []
+    out = ["", f"## {run.path.name}: checks", ""]
+    for c in criteria or []:
+        verdict = {True: "PASS", False: "FAIL", None: "N/A"}.get(c.get("passed"), "N/A")  # None: not evaluated
+        value = c.get("value")
+        value = f"{value:.4g} {c.get('unit') or ''}".rstrip() if isinstance(value, (int, float)) else "n/a"
+        text = c.get("message") or f"value {value}, bound {c.get('bound', 'n/a')}"
+        out.append(f"- {verdict} {c.get('name', '?')}: {text}")
+    # failed checks are more than the criteria (BCU timeouts, E2E errors); a failed criterion is one too
+    listed = {c.get("message") for c in criteria or []}
+    out += [f"- FAIL {msg}" for msg in failed or [] if msg not in listed]
+    return out
 
 
 def _markdown(runs: Sequence[Run], images: Sequence[Path], title: str) -> str:
@@ -205,7 +308,7 @@ def _markdown(runs: Sequence[Run], images: Sequence[Path], title: str) -> str:
         "speed_error_rms_kmh",
         "verdict",
     ]
-    out = [f"# {title}", "", "| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
+    out = [f"# {title}", "", _row(head), "|" + " --- |" * len(head)]
     for r in runs:
         s = r.summary
         cells = [
@@ -224,23 +327,11 @@ def _markdown(runs: Sequence[Run], images: Sequence[Path], title: str) -> str:
             _fmt(s.get("speed_error_rms_kmh"), 3),
             str(s.get("verdict", "n/a")),
         ]
-        out.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
+        out.append(_row(cells))
     out.append("")
     out += [f"![{p.stem}]({p.name})" for p in images]
     for r in runs:
-        criteria, failed = r.summary.get("criteria"), r.summary.get("failed_checks")
-        if not criteria and not failed:
-            continue
-        out += ["", f"## {r.path.name}: checks", ""]
-        for c in criteria or []:
-            verdict = {True: "PASS", False: "FAIL", None: "N/A"}.get(c.get("passed"), "N/A")  # None: not evaluated
-            value = c.get("value")
-            value = f"{value:.4g} {c.get('unit') or ''}".rstrip() if isinstance(value, (int, float)) else "n/a"
-            text = c.get("message") or f"value {value}, bound {c.get('bound', 'n/a')}"
-            out.append(f"- {verdict} {c.get('name', '?')}: {text}")
-        # failed checks are more than the criteria (BCU timeouts, E2E errors); a failed criterion is one too
-        listed = {c.get("message") for c in criteria or []}
-        out += [f"- FAIL {msg}" for msg in failed or [] if msg not in listed]
+        out += _faults_md(r) + _checks_md(r)
     return "\n".join(out) + "\n"
 
 

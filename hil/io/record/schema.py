@@ -119,6 +119,7 @@ SUMMARY_KEYS = (
     "braking_deficit_max_pct",
     "braking_deficit_s",
     "braking_deficit_episodes",
+    "braking_deficit_tolerance_s",
     "bcu_failsafe_s",
     "bcu_fault_episodes",
     "can_frames_dropped",

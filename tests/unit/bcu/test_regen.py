@@ -56,7 +56,7 @@ def car(name: str):
     return cfg.regen, g
 
 
-def meas(p_m=8.0, v=50.0, w=300.0, i=1.0, soc=60.0, charge_w=30e3) -> Measurements:
+def meas(p_m=8.0, v=50.0, w=300.0, i=1.0, soc=60.0, charge_w=30e3, actual=0.0) -> Measurements:
     """The base case of the hand computations, with the named fields changed."""
     return Measurements(
         master_cylinder_bar=p_m,
@@ -65,6 +65,7 @@ def meas(p_m=8.0, v=50.0, w=300.0, i=1.0, soc=60.0, charge_w=30e3) -> Measuremen
         cvt_ratio=i,
         soc_pct=soc,
         charge_limit_w=charge_w,
+        regen_actual_nm=actual,
     )
 
 
@@ -105,7 +106,7 @@ def test_a_regen_below_demand_friction_makes_up_the_rest(algorithm):
     # dP    = 144.075 / 36.48 = 3.94942 bar (the paper's 3-5 bar with the 10 kW motor)
     # P_F   = 8 - 3.94942 = 4.05058 bar
     p, g = car("yeo2002_10kw")
-    c = command(p, g, meas(), algorithm)
+    c = command(p, g, meas(), algorithm, "open")
     assert_command(c, t_reg=25.0, p_f=8.0 - 144.075 / 36.48, t_r=144.075, t_f=291.84)
     assert c.front_pressure_bar == pytest.approx(4.050576, abs=1e-6)
     assert 3.0 <= 8.0 - c.front_pressure_bar <= 5.0
@@ -119,7 +120,7 @@ def test_b_regen_above_demand_algorithm_I_limits_it_to_the_demand():
     # available T_R = 14.23461 x 25 = 355.86525 N m > T_F
     # algorithm I: T_R = T_F = 72.96, T_REG = 72.96 / 14.23461 = 5.12554 N m, P_F = 2 - 72.96/36.48 = 0
     p, g = car("yeo2002_10kw")
-    c = command(p, g, meas(p_m=2.0, i=2.47), "I")
+    c = command(p, g, meas(p_m=2.0, i=2.47), "I", "open")
     assert_command(c, t_reg=72.96 / (2.47 * 5.763), p_f=0.0, t_r=72.96, t_f=72.96)
     assert c.regen_torque_nm == pytest.approx(5.12554, abs=1e-5)
 
@@ -128,7 +129,7 @@ def test_b_regen_above_demand_algorithm_II_keeps_it_and_front_pressure_stays_at_
     # as above; algorithm II: T_REG = 25, T_R = 355.86525 N m (over-brakes, Fig. 13)
     # dP = 355.86525 / 36.48 = 9.7551 bar > P_m, so P_F = max(0, 2 - 9.7551) = 0, never negative
     p, g = car("yeo2002_10kw")
-    c = command(p, g, meas(p_m=2.0, i=2.47), "II")
+    c = command(p, g, meas(p_m=2.0, i=2.47), "II", "open")
     assert_command(c, t_reg=25.0, p_f=0.0, t_r=355.86525, t_f=72.96)
     assert c.front_pressure_bar == 0.0
 
@@ -138,7 +139,7 @@ def test_b_regen_above_demand_algorithm_II_keeps_it_and_front_pressure_stays_at_
 def test_c_at_or_below_v1_no_regen_and_front_pressure_is_the_master_cylinders(algorithm, v):
     # W2 = 0 at v <= V1 = 10 km/h: T_REG = 0, dP = 0, P_F = P_m = 8 bar, T_F = 291.84 N m
     p, g = car("yeo2002_10kw")
-    c = command(p, g, meas(v=v), algorithm)
+    c = command(p, g, meas(v=v), algorithm, "open")
     assert_command(c, t_reg=0.0, p_f=8.0, t_r=0.0, t_f=291.84)
 
 
@@ -149,7 +150,7 @@ def test_d_between_v1_and_v2_regen_fades_linearly(algorithm):
     # T_REG = 0.5 x 25 = 12.5;  T_R = 5.763 x 12.5 = 72.0375;  dP = 72.0375/36.48 = 1.97471 bar
     # P_F = 8 - 1.97471 = 6.02529 bar
     p, g = car("yeo2002_10kw")
-    c = command(p, g, meas(v=15.0, w=100.0), algorithm)
+    c = command(p, g, meas(v=15.0, w=100.0), algorithm, "open")
     assert_command(c, t_reg=12.5, p_f=8.0 - 72.0375 / 36.48, t_r=72.0375, t_f=291.84)
     assert c.front_pressure_bar == pytest.approx(6.025288, abs=1e-6)
 
@@ -159,7 +160,7 @@ def test_e_soc_85_halves_the_regen(algorithm):
     # W1(85 %) = (90 - 85)/(90 - 80) = 0.5; as in (a) otherwise
     # T_REG = 0.5 x 25 = 12.5;  T_R = 72.0375;  P_F = 8 - 1.97471 = 6.02529 bar
     p, g = car("yeo2002_10kw")
-    c = command(p, g, meas(soc=85.0), algorithm)
+    c = command(p, g, meas(soc=85.0), algorithm, "open")
     assert_command(c, t_reg=12.5, p_f=8.0 - 72.0375 / 36.48, t_r=72.0375, t_f=291.84)
 
 
@@ -167,7 +168,7 @@ def test_e_soc_85_halves_the_regen(algorithm):
 @pytest.mark.parametrize("soc", [90.0, 95.0, 100.0])
 def test_e_soc_at_or_above_90_no_regen(algorithm, soc):
     p, g = car("yeo2002_10kw")
-    c = command(p, g, meas(soc=soc), algorithm)
+    c = command(p, g, meas(soc=soc), algorithm, "open")
     assert_command(c, t_reg=0.0, p_f=8.0, t_r=0.0, t_f=291.84)
 
 
@@ -176,7 +177,7 @@ def test_f_battery_charge_limit_binds(algorithm):
     # 3 kW at 300 rad/s: 3000/300 = 10 N m < 25 N m available
     # T_REG = 10;  T_R = 57.63;  dP = 57.63/36.48 = 1.57977 bar;  P_F = 6.42023 bar
     p, g = car("yeo2002_10kw")
-    c = command(p, g, meas(charge_w=3e3), algorithm)
+    c = command(p, g, meas(charge_w=3e3), algorithm, "open")
     assert_command(c, t_reg=10.0, p_f=8.0 - 57.63 / 36.48, t_r=57.63, t_f=291.84)
 
 
@@ -185,7 +186,7 @@ def test_f_battery_charge_limit_binds(algorithm):
 def test_f_no_charge_power_no_regen(algorithm, charge_w):
     # a full / faulted battery (limit 0, or a negative limit read as 0): T_REG = 0, P_F = P_m
     p, g = car("yeo2002_10kw")
-    c = command(p, g, meas(charge_w=charge_w), algorithm)
+    c = command(p, g, meas(charge_w=charge_w), algorithm, "open")
     assert_command(c, t_reg=0.0, p_f=8.0, t_r=0.0, t_f=291.84)
 
 
@@ -194,7 +195,7 @@ def test_f_no_charge_power_no_regen(algorithm, charge_w):
 def test_g_motor_at_standstill_or_at_or_above_max_speed_no_regen(algorithm, w):
     # w = 0: no power to recover (and no charge_limit/w); w >= 680.68 rad/s: outside Fig. 2
     p, g = car("yeo2002_10kw")
-    c = command(p, g, meas(w=w), algorithm)
+    c = command(p, g, meas(w=w), algorithm, "open")
     assert_command(c, t_reg=0.0, p_f=8.0, t_r=0.0, t_f=291.84)
 
 
@@ -203,7 +204,7 @@ def test_h_below_brake_detect_no_regen_valve_passes_the_master_cylinder(algorith
     # 0.2 bar < 0.3 bar: the driver is not braking (sensor noise); P_F = P_m = 0.2 bar,
     # T_F = 0.2 x 36.48 = 7.296 N m, the valve keeps regulating
     p, g = car("yeo2002_10kw")
-    c = command(p, g, meas(p_m=0.2), algorithm)
+    c = command(p, g, meas(p_m=0.2), algorithm, "open")
     assert_command(c, t_reg=0.0, p_f=0.2, t_r=0.0, t_f=7.296, regulate=True)
 
 
@@ -211,7 +212,7 @@ def test_h_below_brake_detect_no_regen_valve_passes_the_master_cylinder(algorith
 def test_h_at_brake_detect_regen_starts(algorithm):
     # 0.3 bar: T_F = 10.944 N m; available T_R = 144.075 > T_F
     p, g = car("yeo2002_10kw")
-    c = command(p, g, meas(p_m=0.3), algorithm)
+    c = command(p, g, meas(p_m=0.3), algorithm, "open")
     assert c.regen_torque_nm > 0.0
     assert c.front_pressure_bar == 0.0
 
@@ -245,7 +246,7 @@ def test_i_constant_power_region_limits_the_regen(algorithm):
     # 10 kW at 500 rad/s: T_m = 10000/500 = 20 N m; battery 30000/500 = 60, no bind
     # T_R = 5.763 x 20 = 115.26;  dP = 115.26/36.48 = 3.15954;  P_F = 4.84046 bar
     p, g = car("yeo2002_10kw")
-    c = command(p, g, meas(w=500.0), algorithm)
+    c = command(p, g, meas(w=500.0), algorithm, "open")
     assert_command(c, t_reg=20.0, p_f=8.0 - 115.26 / 36.48, t_r=115.26, t_f=291.84)
 
 
@@ -254,7 +255,7 @@ def test_j_30kw_regen_above_demand_algorithm_I():
     # battery 30000/300 = 100, no bind.  Available T_R = 5.763 x 75 = 432.225 > T_F = 291.84
     # algorithm I: T_R = 291.84, T_REG = 291.84/5.763 = 50.6403 N m, P_F = 0 (Fig. 13, 1st stop)
     p, g = car("yeo2002_30kw")
-    c = command(p, g, meas(), "I")
+    c = command(p, g, meas(), "I", "open")
     assert_command(c, t_reg=291.84 / 5.763, p_f=0.0, t_r=291.84, t_f=291.84)
     assert c.regen_torque_nm == pytest.approx(50.6403, abs=1e-4)
 
@@ -262,7 +263,7 @@ def test_j_30kw_regen_above_demand_algorithm_I():
 def test_j_30kw_regen_above_demand_algorithm_II_uses_the_full_cap():
     # algorithm II: T_REG = 75 N m (half the 150 N m, Fig. 13b), T_R = 432.225 N m, P_F = 0
     p, g = car("yeo2002_30kw")
-    c = command(p, g, meas(), "II")
+    c = command(p, g, meas(), "II", "open")
     assert_command(c, t_reg=75.0, p_f=0.0, t_r=432.225, t_f=291.84)
 
 
@@ -271,7 +272,7 @@ def test_j_30kw_demand_above_regen_both_algorithms_blend(algorithm):
     # P_m 20 bar: T_F = 20 x 36.48 = 729.6 N m > 432.225 (Fig. 13, 2nd stop)
     # dP = 432.225/36.48 = 11.84827 bar;  P_F = 20 - 11.84827 = 8.15173 bar
     p, g = car("yeo2002_30kw")
-    c = command(p, g, meas(p_m=20.0), algorithm)
+    c = command(p, g, meas(p_m=20.0), algorithm, "open")
     assert_command(c, t_reg=75.0, p_f=20.0 - 432.225 / 36.48, t_r=432.225, t_f=729.6)
 
 
@@ -279,15 +280,76 @@ def test_j_30kw_demand_above_regen_both_algorithms_blend(algorithm):
 def test_k_unknown_algorithm_raises(algorithm):
     p, g = car("yeo2002_10kw")
     with pytest.raises(ValueError, match="algorithm"):
-        command(p, g, meas(), algorithm)
+        command(p, g, meas(), algorithm, "open")
 
 
 @pytest.mark.parametrize("algorithm", ALGORITHMS)
 @pytest.mark.parametrize("p_m", [-0.05, -5.0])
 def test_l_negative_master_cylinder_pressure_reads_as_zero(algorithm, p_m):
     p, g = car("yeo2002_10kw")
-    c = command(p, g, meas(p_m=p_m), algorithm)
+    c = command(p, g, meas(p_m=p_m), algorithm, "open")
     assert_command(c, t_reg=0.0, p_f=0.0, t_r=0.0, t_f=0.0)
+
+
+# --- closed-loop blending: the front is lowered by what the motor applied -----------------------------
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+def test_m_closed_loop_with_the_requested_torque_applied_is_the_open_loop_command(algorithm):
+    # case a: 25 N m asked and applied, i = 1: dP = 144.075 / 36.48 bar either way
+    p, g = car("yeo2002_10kw")
+    assert command(p, g, meas(actual=25.0), algorithm, "closed") == command(p, g, meas(), algorithm, "open")
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+@pytest.mark.parametrize("actual", [0.0, -3.0, 10.0])
+def test_m_closed_loop_lowers_the_front_only_by_the_torque_applied(algorithm, actual):
+    # a motor that applies nothing (clutch open, no response) or 10 of 25 N m: friction makes up the rest;
+    # the request is unchanged (the motor may still follow it) and a negative reading counts as none
+    p, g = car("yeo2002_10kw")
+    c = command(p, g, meas(actual=actual), algorithm, "closed")
+    applied = max(actual, 0.0) * N
+    assert_command(c, t_reg=25.0, p_f=8.0 - applied / NM_PER_BAR, t_r=144.075, t_f=291.84)
+
+
+def test_m_closed_loop_never_lowers_the_front_by_more_than_is_asked_now():
+    # regen fading (V2 -> V1): last cycle's 25 N m applied, 12.5 N m asked now: the front is lowered by 12.5
+    p, g = car("yeo2002_10kw")
+    c = command(p, g, meas(v=15.0, w=100.0, actual=25.0), "I", "closed")
+    assert_command(c, t_reg=12.5, p_f=8.0 - 72.0375 / NM_PER_BAR, t_r=72.0375, t_f=291.84)
+
+
+def test_m_closed_loop_algorithm_I_above_the_demand_keeps_the_front_at_zero():
+    # case b (p_m 2 bar, i = 2.47): the request is limited to the 72.96 N m demand; 20 N m applied is more
+    p, g = car("yeo2002_10kw")
+    c = command(p, g, meas(p_m=2.0, i=2.47, actual=20.0), "I", "closed")
+    assert_command(c, t_reg=72.96 / (2.47 * 5.763), p_f=0.0, t_r=72.96, t_f=72.96)
+
+
+@pytest.mark.parametrize("blending", ["", "Closed", "loop", None])
+def test_m_unknown_blending_raises(blending):
+    p, g = car("yeo2002_10kw")
+    with pytest.raises(ValueError, match="blending"):
+        command(p, g, meas(), "I", blending)
+
+
+@settings(max_examples=300)
+@given(
+    st.sampled_from(CARS),
+    st.sampled_from(ALGORITHMS),
+    st.floats(0.0, 150.0),
+    st.floats(0.0, 700.0),
+    st.floats(0.455, 2.47),
+)
+def test_m_closed_loop_front_friction_plus_applied_regen_covers_the_demand(name, algorithm, p_m, w, i):
+    # whatever the motor applied: front friction + the regen the wheels got >= the front demand (algorithm I
+    # equal to it), so a motor that falls short never costs braking
+    p, g = car(name)
+    request = command(p, g, meas(p_m=p_m, w=w, i=i), algorithm, "open").regen_torque_nm
+    for actual in (0.0, 0.5 * request, request):
+        c = command(p, g, meas(p_m=p_m, w=w, i=i, actual=actual), algorithm, "closed")
+        got = c.front_pressure_bar * NM_PER_BAR + i * N * actual
+        assert got >= c.front_demand_nm * (1 - 1e-9) - 1e-9
 
 
 # --- properties over the physical ranges -------------------------------------------------------
@@ -300,6 +362,7 @@ measurements = st.builds(
     cvt_ratio=st.floats(0.455, 2.47),
     soc_pct=st.floats(0.0, 100.0),
     charge_limit_w=st.floats(0.0, 40e3),
+    regen_actual_nm=st.floats(0.0, 200.0),
 )
 cars = st.sampled_from(CARS)
 algorithms = st.sampled_from(ALGORITHMS)
@@ -310,7 +373,7 @@ REL = 1e-12  # a rounding's worth of slack on the inequalities
 @given(cars, algorithms, measurements)
 def test_regen_torque_within_motor_battery_and_sign(name, algorithm, m):
     p, g = car(name)
-    c = command(p, g, m, algorithm)
+    c = command(p, g, m, algorithm, "open")
     available = motor_regen_capability_nm(p, g, m.motor_speed_rad_s)
     assert 0.0 <= available <= p.torque_fraction_of_max * g.motor_max_torque_nm
     assert 0.0 <= c.regen_torque_nm <= available * (1 + REL)
@@ -338,7 +401,7 @@ def test_no_regen_at_or_below_v1_or_at_or_above_90_pct_soc(name, algorithm, m):
 @given(cars, algorithms, measurements)
 def test_front_pressure_between_zero_and_master_cylinder(name, algorithm, m):
     p, g = car(name)
-    c = command(p, g, m, algorithm)
+    c = command(p, g, m, algorithm, "open")
     assert 0.0 <= c.front_pressure_bar <= m.master_cylinder_bar
     assert c.front_demand_nm == pytest.approx(
         m.master_cylinder_bar * axle_nm_per_bar(g.front_cylinder_area_m2, g), rel=1e-12, abs=0.0
@@ -350,7 +413,7 @@ def test_front_pressure_between_zero_and_master_cylinder(name, algorithm, m):
 def test_algorithm_I_regen_plus_friction_equals_the_demand(name, m):
     # eq. (5) with T_F the driver's demand: braking is neither lost nor added (docs/model.md#braking-is-never-lost)
     p, g = car(name)
-    c = command(p, g, m, "I")
+    c = command(p, g, m, "I", "open")
     per_bar = axle_nm_per_bar(g.front_cylinder_area_m2, g)
     total = c.wheel_regen_torque_nm + c.front_pressure_bar * per_bar
     if m.master_cylinder_bar >= p.brake_detect_bar:
@@ -362,8 +425,8 @@ def test_algorithm_I_regen_plus_friction_equals_the_demand(name, m):
 @given(cars, measurements)
 def test_algorithm_II_regen_at_least_algorithm_I_and_equal_when_demand_is_larger(name, m):
     p, g = car(name)
-    one = command(p, g, m, "I")
-    two = command(p, g, m, "II")
+    one = command(p, g, m, "I", "open")
+    two = command(p, g, m, "II", "open")
     assert two.wheel_regen_torque_nm >= one.wheel_regen_torque_nm
     assert two.regen_torque_nm >= one.regen_torque_nm * (1 - REL)
     assert two.front_demand_nm == one.front_demand_nm
@@ -376,7 +439,7 @@ def test_algorithm_II_regen_at_least_algorithm_I_and_equal_when_demand_is_larger
 def test_wheel_regen_is_i_N_times_motor_regen(name, algorithm, m):
     # eq. (2): T_R = i N T_REG
     p, g = car(name)
-    c = command(p, g, m, algorithm)
+    c = command(p, g, m, algorithm, "open")
     assert c.wheel_regen_torque_nm == pytest.approx(
         m.cvt_ratio * g.final_drive_ratio * c.regen_torque_nm, rel=1e-12, abs=1e-300
     )
@@ -387,7 +450,7 @@ def test_algorithm_II_regen_is_eq_1_within_the_battery_limit(name, m):
     # eq. (1) T_REG = W1 W2 T_m, and no more than the battery takes at this motor speed
     p, g = car(name)
     m = m._replace(master_cylinder_bar=max(m.master_cylinder_bar, p.brake_detect_bar))
-    c = command(p, g, m, "II")
+    c = command(p, g, m, "II", "open")
     expected = (
         w1_soc(p, m.soc_pct) * w2_speed(p, m.vehicle_speed_kmh) * motor_regen_capability_nm(p, g, m.motor_speed_rad_s)
     )
@@ -409,7 +472,9 @@ def test_front_braking_does_not_fall_when_the_driver_presses_harder(name, algori
     def front_nm(c):
         return c.wheel_regen_torque_nm + c.front_pressure_bar * per_bar
 
-    assert front_nm(command(p, g, harder, algorithm)) >= front_nm(command(p, g, m, algorithm)) * (1 - 1e-12)
+    assert front_nm(command(p, g, harder, algorithm, "open")) >= front_nm(command(p, g, m, algorithm, "open")) * (
+        1 - 1e-12
+    )
 
 
 # --- the weight factors of Fig. 3 -----------------------------------------------------------------

@@ -141,6 +141,7 @@ def test_write_sends_the_frames_due_with_the_plant_state_converted(make_core, no
         assert v["motor_speed_rad_s"] == pytest.approx(s.engine_speed_rad_s, abs=RES_MOTOR_RAD_S)
         assert v["ratio"] == pytest.approx(s.ratio, abs=RES_RATIO)
         assert v["clutch_locked"] is s.clutch_locked
+        assert by_name["BENCH_Motor"]["regen_actual_nm"] == pytest.approx(s.regen_torque_nm, abs=RES_REGEN_NM)
         assert by_name["BENCH_Sensor"]["master_cylinder_bar"] == pytest.approx(reading, abs=RES_SENSOR_BAR)
         return by_name
 
@@ -148,7 +149,7 @@ def test_write_sends_the_frames_due_with_the_plant_state_converted(make_core, no
     assert s0.speed_mps > 10 and s0.front_bar > 5 and s0.rear_bar > 5 and s0.charge_limit_w > 1e3  # non-trivial
     c0 = core.write()
     f0 = drain(listener)
-    assert [d.name for d in f0] == ["BENCH_Vehicle", "BENCH_Battery", "BENCH_Hydraulics", "BENCH_Sensor"]
+    assert [d.name for d in f0] == ["BENCH_Vehicle", "BENCH_Motor", "BENCH_Battery", "BENCH_Hydraulics", "BENCH_Sensor"]
     by_name = check(f0, s0, u0, r0)
     b, h = by_name["BENCH_Battery"], by_name["BENCH_Hydraulics"]
     assert b["soc_pct"] == pytest.approx(s0.soc * 100.0, abs=RES_SOC_PCT)
@@ -164,7 +165,7 @@ def test_write_sends_the_frames_due_with_the_plant_state_converted(make_core, no
     assert abs(s1.speed_mps - s0.speed_mps) * 3.6 > 2 * RES_SPEED_KMH  # the next frame carries the new state
     c1 = core.write()
     f1 = drain(listener)
-    assert [d.name for d in f1] == ["BENCH_Vehicle", "BENCH_Sensor"]
+    assert [d.name for d in f1] == ["BENCH_Vehicle", "BENCH_Motor", "BENCH_Sensor"]
     check(f1, s1, core.inputs, core.reading)
     # the alive counter write() returns is the sensor frame's, one more per cycle
     assert (c0, c1) == (f0[-1].counter, f1[-1].counter) == (0, 1)

@@ -27,7 +27,9 @@ def bench_with(bench_cfg):
         vehicle = load_vehicle("yeo2002_10kw")
         settings = links.embedded_settings()
         port = links.bench_port(settings, codec, bench_cfg.bcu.timeout_cycles)
-        link = links.open_link(links.LinkRequest(settings, vehicle, "yeo2002_10kw", "I", "lockstep", bench_cfg, codec))
+        link = links.open_link(
+            links.LinkRequest(settings, vehicle, "yeo2002_10kw", "I", "closed", "lockstep", bench_cfg, codec)
+        )
         core = BenchCore(vehicle, bench_cfg, port, load_schedule(schedule), 60.0, faults=fs)
         made.append((port, link))
         loop.handshake(core, 5.0, peer=link.peer)

@@ -32,7 +32,9 @@ def rig(car10, bench_cfg, codec):
         link = None
         try:
             if bcu:
-                link = links.open_link(links.LinkRequest(settings, car10, "yeo2002_10kw", "I", clock, bench_cfg, codec))
+                link = links.open_link(
+                    links.LinkRequest(settings, car10, "yeo2002_10kw", "I", "closed", clock, bench_cfg, codec)
+                )
         finally:
             opened.append((port, link))
         return BenchCore(car10, bench_cfg, port, schedule, 60.0), link

@@ -17,7 +17,15 @@ CODEC = Codec()
 
 def test_contract_shape():
     names = {s.name for s in CODEC.specs}
-    assert names == {"BCU_BrakeCmd", "BCU_Status", "BENCH_Sensor", "BENCH_Vehicle", "BENCH_Battery", "BENCH_Hydraulics"}
+    assert names == {
+        "BCU_BrakeCmd",
+        "BCU_Status",
+        "BENCH_Sensor",
+        "BENCH_Vehicle",
+        "BENCH_Motor",
+        "BENCH_Battery",
+        "BENCH_Hydraulics",
+    }
     assert CODEC.bitrate == 500_000
     for spec in CODEC.specs:
         assert spec.frame_id < 0x800 and not spec.message.is_extended_frame  # standard IDs
