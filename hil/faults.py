@@ -1,9 +1,10 @@
 """Faults as data: what a scenario (or `--fault`) injects, into which part, when and for how long; parsed and
 checked before the run, so a misspelt kind or an impossible window is an error naming the fault.
 
-A fault has a target (the emulated pressure sensor, or the bench's CAN frames), a kind with its
-parameters, a start (`at_s`, or a trigger `when: {signal, gt|lt}` on a recorded signal) and an end
-(`for_s`, `until_s`, or none: to the run's end). `hil-bench faults` prints the table below.
+A fault has a target (the emulated pressure sensor, a part of the plant, the bench's CAN frames, the BCU's
+process or the host's loop), a kind with its parameters, a start (`at_s`, or a trigger `when: {signal,
+gt|lt}` on a recorded signal) and an end (`for_s`, `until_s`, or none: to the run's end). `hil-bench
+faults` prints the table below.
 """
 
 from __future__ import annotations
@@ -91,7 +92,7 @@ KINDS: dict[str, dict[str, tuple[str, dict[str, Param]]]] = {
     },
     "clutch": {
         "opens_early": (
-            "the clutch opens (no regen) below a vehicle speed above the regen's fade-out V1",
+            "the clutch opens early: below a vehicle speed (above V1, where regen should still work)",
             {"speed_kmh": Param("km/h", "the speed", 1.0, 200.0)},
         ),
     },

@@ -70,7 +70,8 @@ def summarize(
     if integrity.deficit_s > 0.0 and not judges_integrity(scenario):
         checks.append(
             f"braking lost: the car got {integrity.max_pct:.1f} % less than the driver's demand at worst, "
-            f"{integrity.deficit_s:.3f} s in {integrity.episodes} episodes with a deficit above "
+            f"{integrity.deficit_s:.3f} s in {integrity.episodes} episode{'s' if integrity.episodes != 1 else ''} "
+            f"with a deficit above "
             f"{100 * integrity.threshold:g} % lasting beyond the {1e3 * integrity.tolerance_s:.0f} ms the BCU "
             "and the valve may take"
         )
