@@ -119,12 +119,17 @@ class FaultSchedule:
         self._running: list[_Active] = []
         self._bench_sends = bench_sends
         self._triggers = {a.index: schema.getter(a.fault.when.signal) for a in self._all if a.fault.when is not None}
+        # the bench has had healthy commands from an active BCU (BCU_Status mode 1): trouble from here on is
+        # news, not the start-up (a BCU reports fail-safe until its inputs first pass supervision)
+        self._started_up = False
 
     def step(self, bench: FaultedBench) -> None:
         t = bench.t
+        self._started_up = self._started_up or (bench.bcu_healthy and bench.bcu_mode == 1)
+        trouble = self._started_up and (not bench.bcu_healthy or bench.bcu_mode == 2)
         for a in list(self._running):
             f = a.fault
-            if a.detected_s is None and (not bench.bcu_healthy or bench.bcu_mode == 2):
+            if a.detected_s is None and trouble:
                 a.detected_s = t
             assert a.start_s is not None
             end = a.start_s + f.for_s if f.for_s is not None else f.until_s

@@ -13,6 +13,7 @@ import pytest
 from hil.io.files.config import load_vehicle
 from hil.plant import accumulator, master_cylinder, stroke_simulator, wheel_brakes
 from hil.plant.plant import Plant, PlantInputs, PlantState, signals
+from tests.support.plant import run_steps
 
 DT = 1e-3  # plant step [s]
 SOC_PCT = 60.0
@@ -29,15 +30,6 @@ def params():
 def _with(params, block: str, **changes):
     """PlantParams with some fields of one block replaced (e.g. _with(p, "reducing_valve", lag_s=...))."""
     return dataclasses.replace(params, **{block: dataclasses.replace(getattr(params, block), **changes)})
-
-
-def _run(plant: Plant, state: PlantState, inputs: PlantInputs, steps: int) -> list[PlantState]:
-    """The states after each of `steps` steps with the inputs held (element k is at t = (k + 1) dt)."""
-    out = []
-    for _ in range(steps):
-        state = plant.step(state, inputs)
-        out.append(state)
-    return out
 
 
 def _gas_bar_per_cm3(acc, p_bar: float) -> float:
@@ -134,7 +126,7 @@ def _valve_from_low_accumulator(params, steps: int) -> tuple[PlantState, list[Pl
     plant = Plant(params, DT)
     start = plant.initial_state(SOC_PCT, accumulator_bar=90.0)
     inputs = PlantInputs(front_valve_active=True, front_pressure_command_bar=150.0, pump_on=False)
-    return start, _run(plant, start, inputs, steps)
+    return start, run_steps(plant, start, inputs, steps)
 
 
 def test_valve_output_limited_by_accumulator_supply(params):
@@ -173,7 +165,7 @@ def test_reducing_valve_pure_lag_is_exact_discrete_solution(params):
     fast = _with(params, "reducing_valve", rate_limit_bar_s=1e9)
     tau, target = params.reducing_valve.lag_s, 10.0
     plant = Plant(fast, DT)
-    states = _run(
+    states = run_steps(
         plant,
         plant.initial_state(SOC_PCT),
         PlantInputs(front_valve_active=True, front_pressure_command_bar=target),
@@ -189,7 +181,7 @@ def test_reducing_valve_pure_lag_is_exact_discrete_solution(params):
 def test_reducing_valve_rate_limit_then_lag(params):
     plant = Plant(params, DT)
     rate, tau, target = params.reducing_valve.rate_limit_bar_s, params.reducing_valve.lag_s, 50.0
-    states = _run(
+    states = run_steps(
         plant,
         plant.initial_state(SOC_PCT),
         PlantInputs(front_valve_active=True, front_pressure_command_bar=target),
@@ -213,7 +205,7 @@ def test_master_cylinder_follows_its_lag_to_static_pressure(params):
     force, tau = 50.0, params.master_cylinder.pressure_lag_s
     static = master_cylinder.static_pressure_bar(params.master_cylinder, force)
     assert 20.0 < static < 30.0  # (50 N * 3.5 * 6 - 40 N) / 3.87 cm2 = 26.1 bar
-    states = _run(plant, plant.initial_state(SOC_PCT), PlantInputs(brake_pedal_force_n=force), 300)
+    states = run_steps(plant, plant.initial_state(SOC_PCT), PlantInputs(brake_pedal_force_n=force), 300)
     for k, s in enumerate(states, start=1):
         assert s.master_cylinder_bar == pytest.approx(static * (1.0 - math.exp(-k * DT / tau)), rel=1e-9), k
     assert _first_crossing_s(states, "master_cylinder_bar", 0.632 * static) == pytest.approx(tau, abs=DT)
@@ -225,7 +217,7 @@ def test_rear_pressure_cascades_behind_master_cylinder(params):
     force = 50.0
     static = master_cylinder.static_pressure_bar(params.master_cylinder, force)
     assert params.wheel_brakes.rear_pressure_ratio == 1.0  # evenly distributed (paper)
-    states = _run(plant, plant.initial_state(SOC_PCT), PlantInputs(brake_pedal_force_n=force), 500)
+    states = run_steps(plant, plant.initial_state(SOC_PCT), PlantInputs(brake_pedal_force_n=force), 500)
     # two lags in series (15 ms, 12 ms): the rear is behind the master cylinder while it rises
     at_15ms = states[14]
     assert 0.0 < at_15ms.rear_bar < at_15ms.master_cylinder_bar
@@ -247,7 +239,7 @@ def test_front_pass_through_and_stroke_simulator(params, force):
     static = master_cylinder.static_pressure_bar(params.master_cylinder, force)
 
     # valve inactive: the front follows the master cylinder like the rear (lags 10 and 12 ms)
-    open_run = _run(plant, start, PlantInputs(brake_pedal_force_n=force), 500)
+    open_run = run_steps(plant, start, PlantInputs(brake_pedal_force_n=force), 500)
     for s in open_run:
         assert signals(params, s)["simulator_cm3"] == 0.0
     open_end = open_run[-1]
@@ -256,7 +248,7 @@ def test_front_pass_through_and_stroke_simulator(params, force):
 
     # valve active, command 0 (the paper's "front pressure zero"): the front stays at zero while the
     # master cylinder and rear build up and the stroke simulator takes the master cylinder's fluid
-    regen_run = _run(
+    regen_run = run_steps(
         plant,
         start,
         PlantInputs(brake_pedal_force_n=force, front_valve_active=True, front_pressure_command_bar=0.0),
@@ -304,7 +296,7 @@ def test_plant_brake_torque_at_settled_pressure(params):
     plant = Plant(params, DT)
     # front held at 10 bar by the valve, rear from a 40 N pedal; 0.5 s is 25 valve and 40 line lags,
     # so the two ends of the step's trapezoid agree to ~1e-10 and the torque is that of the pressure
-    states = _run(
+    states = run_steps(
         plant,
         plant.initial_state(SOC_PCT),
         PlantInputs(brake_pedal_force_n=40.0, front_valve_active=True, front_pressure_command_bar=10.0),

@@ -17,6 +17,7 @@ import pytest
 
 from hil.plant import accumulator
 from hil.plant.plant import HEALTHY, Plant, PlantFaults, PlantInputs, PlantState
+from tests.support.plant import run_steps
 
 DT = 1e-3  # plant step [s]
 SOC_PCT = 60.0  # the strategy's target: full assist, no charge-sustaining share
@@ -29,15 +30,6 @@ def params(car10):  # car10, car30: tests/conftest.py, load_vehicle("yeo2002_10k
 
 
 # --- helpers ------------------------------------------------------------------------------------
-
-
-def _run(plant: Plant, state: PlantState, inputs: PlantInputs, steps: int) -> list[PlantState]:
-    """The states after each of `steps` steps with the inputs held (element k is at t = (k + 1) dt)."""
-    out = []
-    for _ in range(steps):
-        state = plant.step(state, inputs)
-        out.append(state)
-    return out
 
 
 def _faulted(params, faults: PlantFaults) -> Plant:
@@ -53,7 +45,7 @@ def _pressurised_front(params) -> PlantState:
     bar = 20.0
     plant = Plant(params, DT)
     inputs = PlantInputs(front_valve_active=True, front_pressure_command_bar=bar)
-    state = _run(plant, plant.initial_state(SOC_PCT), inputs, 300)[-1]
+    state = run_steps(plant, plant.initial_state(SOC_PCT), inputs, 300)[-1]
     assert state.front_bar == pytest.approx(bar, abs=1e-5)
     return state
 
@@ -73,8 +65,8 @@ def _shaft_rad_s(params, speed_mps: float = ROLL_MPS, ratio: float = 1.0) -> flo
 def test_valve_stuck_closed_holds_the_front_pressure_exactly(params, command):
     start = _pressurised_front(params)
     inputs = PlantInputs(front_valve_active=True, front_pressure_command_bar=command)
-    healthy = _run(Plant(params, DT), start, inputs, 200)
-    stuck = _run(_faulted(params, PlantFaults(valve="stuck_closed")), start, inputs, 200)
+    healthy = run_steps(Plant(params, DT), start, inputs, 200)
+    stuck = run_steps(_faulted(params, PlantFaults(valve="stuck_closed")), start, inputs, 200)
     # it neither fills from the accumulator nor dumps to the reservoir: the front is the start's, bit for bit
     assert all(s.front_bar == start.front_bar for s in stuck)
     # and it draws nothing: only the accumulator's 0.2 cm3/s steady leakage over 200 ms, 0.04 cm3
@@ -89,14 +81,14 @@ def test_valve_faults_act_only_while_it_regulates(params):
     # isolation valve open (valve inactive): the front follows the master cylinder, whatever the valve has
     inputs = PlantInputs(brake_pedal_force_n=40.0)
     plant = Plant(params, DT)
-    healthy = _run(plant, plant.initial_state(SOC_PCT), inputs, 300)
+    healthy = run_steps(plant, plant.initial_state(SOC_PCT), inputs, 300)
     for f in (
         PlantFaults(valve="stuck_closed"),
         PlantFaults(valve="stuck_at", valve_stuck_bar=50.0),
         PlantFaults(valve_lag_factor=5.0),
         PlantFaults(valve_leak_bar_s=100.0),
     ):
-        faulted = _run(_faulted(params, f), plant.initial_state(SOC_PCT), inputs, 300)
+        faulted = run_steps(_faulted(params, f), plant.initial_state(SOC_PCT), inputs, 300)
         assert faulted == healthy, f
 
 
@@ -115,7 +107,7 @@ def test_valve_stuck_at_goes_to_its_pressure_whatever_the_command(params, comman
     rv = params.reducing_valve
     stuck_bar = 30.0
     plant = _faulted(params, PlantFaults(valve="stuck_at", valve_stuck_bar=stuck_bar))
-    states = _run(
+    states = run_steps(
         plant,
         plant.initial_state(SOC_PCT),
         PlantInputs(front_valve_active=True, front_pressure_command_bar=command),
@@ -142,7 +134,7 @@ def test_valve_stuck_at_never_delivers_above_the_accumulator(params):
     # meets the accumulator, which has given up a caliper fill (33.3 cm3 at 90 bar, ~4.3 cm3 out: ~88.5 bar)
     plant = _faulted(params, PlantFaults(valve="stuck_at", valve_stuck_bar=150.0))
     start = plant.initial_state(SOC_PCT, accumulator_bar=90.0)
-    states = _run(plant, start, PlantInputs(front_valve_active=True, front_pressure_command_bar=10.0), 2000)
+    states = run_steps(plant, start, PlantInputs(front_valve_active=True, front_pressure_command_bar=10.0), 2000)
     supplies = [start.accumulator_bar] + [s.accumulator_bar for s in states[:-1]]
     assert all(s.front_bar <= supply for s, supply in zip(states, supplies))
     assert all(s.front_bar <= s.accumulator_bar for s in states)
@@ -160,8 +152,8 @@ def test_valve_slow_is_its_lag_times_the_factor(params, factor):
     command = 5.0
     inputs = PlantInputs(front_valve_active=True, front_pressure_command_bar=command)
     plant = Plant(params, DT)
-    healthy = _run(plant, plant.initial_state(SOC_PCT), inputs, 600)
-    slow = _run(_faulted(params, PlantFaults(valve_lag_factor=factor)), plant.initial_state(SOC_PCT), inputs, 600)
+    healthy = run_steps(plant, plant.initial_state(SOC_PCT), inputs, 600)
+    slow = run_steps(_faulted(params, PlantFaults(valve_lag_factor=factor)), plant.initial_state(SOC_PCT), inputs, 600)
     for k in (1, 10, 20, 60, 100, 300, 600):
         t = k * DT
         assert healthy[k - 1].front_bar == pytest.approx(command * (1.0 - math.exp(-t / rv.lag_s)), rel=1e-9)
@@ -182,7 +174,7 @@ def test_valve_leak_leaves_a_steady_error_of_leak_times_lag(params, leak_bar_s):
     command = 20.0
     inputs = PlantInputs(front_valve_active=True, front_pressure_command_bar=command)
     plant = _faulted(params, PlantFaults(valve_leak_bar_s=leak_bar_s))
-    states = _run(plant, plant.initial_state(SOC_PCT), inputs, 600)
+    states = run_steps(plant, plant.initial_state(SOC_PCT), inputs, 600)
     # Steady state of p' = p + alpha (c - p) - L dt: alpha (c - p) = L dt, so c - p = L dt / alpha, which is
     # L tau (1 + dt / (2 tau) + ...) = L x 20 ms x 1.025: 0.41 bar at 20 bar/s, 1.03 bar at 50 bar/s.
     # 600 ms: the 20 ms rate-limited ramp to 10 bar, then 29 lags: 10 e^-29 = 3e-12 bar of the transient left.
@@ -191,10 +183,10 @@ def test_valve_leak_leaves_a_steady_error_of_leak_times_lag(params, leak_bar_s):
     assert error == pytest.approx(leak_bar_s * DT / alpha, rel=1e-6)
     assert error == pytest.approx(leak_bar_s * rv.lag_s, rel=0.03)
     # the healthy valve has none
-    healthy = _run(Plant(params, DT), plant.initial_state(SOC_PCT), inputs, 600)
+    healthy = run_steps(Plant(params, DT), plant.initial_state(SOC_PCT), inputs, 600)
     assert healthy[-1].front_bar == pytest.approx(command, abs=1e-9)
     # told 0 bar, a leaking valve cannot go below the reservoir
-    zero = _run(plant, plant.initial_state(SOC_PCT), PlantInputs(front_valve_active=True), 50)
+    zero = run_steps(plant, plant.initial_state(SOC_PCT), PlantInputs(front_valve_active=True), 50)
     assert all(s.front_bar == 0.0 for s in zero)
 
 
@@ -207,8 +199,8 @@ def test_pump_dead_delivers_nothing(params):
     inputs = PlantInputs(pump_on=True)  # 110 bar: below the 150 bar relief, a healthy pump delivers
     plant = Plant(params, DT)
     start = plant.initial_state(SOC_PCT)
-    healthy = _run(plant, start, inputs, steps)[-1]
-    dead = _run(_faulted(params, PlantFaults(pump_dead=True)), start, inputs, steps)[-1]
+    healthy = run_steps(plant, start, inputs, steps)[-1]
+    dead = run_steps(_faulted(params, PlantFaults(pump_dead=True)), start, inputs, steps)[-1]
     # 1 s: healthy (4 - 0.2) cm3/s in; dead only the 0.2 cm3/s leakage out
     assert healthy.accumulator_fluid_cm3 - start.accumulator_fluid_cm3 == pytest.approx(
         (acc.pump_flow_cm3_s - acc.leakage_cm3_s) * steps * DT, rel=1e-9
@@ -225,8 +217,8 @@ def test_accumulator_leak_adds_to_the_steady_leakage(params, leak_cm3_s):
     steps = 2000
     plant = Plant(params, DT)
     start = plant.initial_state(SOC_PCT)
-    healthy = _run(plant, start, PlantInputs(), steps)
-    leaking = _run(_faulted(params, PlantFaults(accumulator_leak_cm3_s=leak_cm3_s)), start, PlantInputs(), steps)
+    healthy = run_steps(plant, start, PlantInputs(), steps)
+    leaking = run_steps(_faulted(params, PlantFaults(accumulator_leak_cm3_s=leak_cm3_s)), start, PlantInputs(), steps)
     # pump off, valve idle: the stored fluid falls linearly, 0.2 cm3/s healthy, 0.2 + leak faulted
     for k in (1, 500, 2000):
         t = k * DT
@@ -263,7 +255,7 @@ def test_precharge_loss_lowers_the_pressure_of_the_same_fluid(params, precharge_
     assert lost.accumulator_bar == pytest.approx(healthy.accumulator_bar * precharge_bar / acc.precharge_bar, rel=1e-12)
     # the valve then has less to give: told 100 bar, the front stops at the accumulator (below 82.5 bar)
     faulted = _faulted(params, PlantFaults(precharge_bar=precharge_bar))
-    states = _run(faulted, start, PlantInputs(front_valve_active=True, front_pressure_command_bar=100.0), 1000)
+    states = run_steps(faulted, start, PlantInputs(front_valve_active=True, front_pressure_command_bar=100.0), 1000)
     assert all(s.front_bar <= s.accumulator_bar for s in states)
     assert states[-1].front_bar < precharge_bar * 300.0 / (300.0 - start.accumulator_fluid_cm3)
 
@@ -273,8 +265,8 @@ def test_precharge_loss_never_raises_it(params):
     plant = Plant(params, DT)
     start = plant.initial_state(SOC_PCT)
     inputs = PlantInputs(front_valve_active=True, front_pressure_command_bar=30.0, pump_on=True)
-    healthy = _run(plant, start, inputs, 300)
-    higher = _run(_faulted(params, PlantFaults(precharge_bar=100.0)), start, inputs, 300)
+    healthy = run_steps(plant, start, inputs, 300)
+    higher = run_steps(_faulted(params, PlantFaults(precharge_bar=100.0)), start, inputs, 300)
     assert higher == healthy
 
 
@@ -318,7 +310,7 @@ def test_motor_dead_gives_no_torque_though_regen_is_requested(request, car):
     ):
         healthy = plant.step(start, inputs)
         assert abs(healthy.motor_torque_nm) >= 20.0  # the healthy motor brakes or drives
-        states = _run(dead, start, inputs, 50)
+        states = run_steps(dead, start, inputs, 50)
         for s in states:
             assert (s.regen_torque_nm, s.motor_torque_nm, s.regen_available_nm) == (0.0, 0.0, 0.0)
             assert s.motor_power_w == 0.0  # the inverter draws nothing without torque
@@ -333,15 +325,15 @@ def test_motor_lag_is_a_first_order_lag_of_the_regen_step(params, lag_s):
     start = _rolling(plant)
     request = 20.0  # below the 32.3 N m envelope throughout (the car slows, the shaft with it: more envelope)
     inputs = PlantInputs(regen_torque_request_nm=request)
-    healthy = _run(plant, start, inputs, 300)
-    lagged = _run(slow, start, inputs, 300)
+    healthy = run_steps(plant, start, inputs, 300)
+    lagged = run_steps(slow, start, inputs, 300)
     assert all(s.regen_torque_nm == request for s in healthy)  # a step from the first plant step
     # the exact discrete lag from 0: T_k = 20 (1 - e^(-k dt / lag))
     for k in (1, 5, 20, 50, 100, 300):
         assert lagged[k - 1].regen_torque_nm == pytest.approx(request * (1.0 - math.exp(-k * DT / lag_s)), rel=1e-9)
     assert lagged[round(lag_s / DT) - 1].regen_torque_nm == pytest.approx(request * (1.0 - math.exp(-1.0)), rel=1e-9)
     # and back down when the request goes: a lag too
-    released = _run(slow, lagged[-1], PlantInputs(), 50)
+    released = run_steps(slow, lagged[-1], PlantInputs(), 50)
     t0 = lagged[-1].regen_torque_nm
     assert released[-1].regen_torque_nm == pytest.approx(t0 * math.exp(-50 * DT / lag_s), rel=1e-9)
 
@@ -364,8 +356,8 @@ def test_clutch_opens_below_its_speed_and_not_above(request, car):
     assert f.engine_speed_rad_s == pytest.approx(idle, rel=1e-12)  # the shaft held at idle, off the wheels
     # 31 km/h: above it, the faulted plant is the healthy one, bit for bit, step after step
     above = plant.initial_state(SOC_PCT, speed_mps=31.0 / 3.6, ratio=1.0)
-    healthy = _run(plant, above, inputs, 200)
-    same = _run(faulted, above, inputs, 200)
+    healthy = run_steps(plant, above, inputs, 200)
+    same = run_steps(faulted, above, inputs, 200)
     assert healthy[-1].speed_mps > opens_kmh / 3.6  # still above it after 200 ms of 20 N m regen
     assert same == healthy
 
@@ -409,7 +401,7 @@ def _mixed_inputs(k: int) -> PlantInputs:
     return PlantInputs(brake_pedal_force_n=20.0)
 
 
-def _mixed_run(plant: Plant, start: PlantState, steps: int = 400) -> list[PlantState]:
+def _mixedrun_steps(plant: Plant, start: PlantState, steps: int = 400) -> list[PlantState]:
     out, s = [], start
     for k in range(steps):
         s = plant.step(s, _mixed_inputs(k))
@@ -436,13 +428,13 @@ ALL_FAULTS = PlantFaults(
 def test_injecting_healthy_again_restores_the_healthy_step_exactly(params):
     fresh = Plant(params, DT)
     start = _rolling(fresh)
-    want = _mixed_run(fresh, start)
+    want = _mixedrun_steps(fresh, start)
     plant = Plant(params, DT)
     plant.inject(ALL_FAULTS)
-    assert _mixed_run(plant, start)[-1] != want[-1]  # the faults did change the run
+    assert _mixedrun_steps(plant, start)[-1] != want[-1]  # the faults did change the run
     plant.inject(HEALTHY)
     assert plant.injected == HEALTHY and plant.faults is None
-    assert _mixed_run(plant, start) == want  # every field of every state, bit for bit
+    assert _mixedrun_steps(plant, start) == want  # every field of every state, bit for bit
 
 
 @pytest.mark.parametrize("car", ["car10", "car30"])
@@ -450,11 +442,11 @@ def test_a_plant_with_healthy_injected_steps_as_a_fresh_one(request, car):
     params = request.getfixturevalue(car).plant
     fresh = Plant(params, DT)
     start = _rolling(fresh)
-    want = _mixed_run(fresh, start)
+    want = _mixedrun_steps(fresh, start)
     for healthy in (HEALTHY, PlantFaults()):
         plant = Plant(params, DT)
         plant.inject(healthy)
-        assert _mixed_run(plant, start) == want
+        assert _mixedrun_steps(plant, start) == want
 
 
 def test_a_fault_with_no_effect_takes_the_fault_path_to_the_same_states(params):
@@ -462,8 +454,8 @@ def test_a_fault_with_no_effect_takes_the_fault_path_to_the_same_states(params):
     # (faults is not None) and must still give the healthy states bit for bit
     fresh = Plant(params, DT)
     start = _rolling(fresh)
-    want = _mixed_run(fresh, start)
+    want = _mixedrun_steps(fresh, start)
     plant = Plant(params, DT)
     plant.inject(PlantFaults(motor_max_nm=1e6))
     assert plant.faults is not None
-    assert _mixed_run(plant, start) == want
+    assert _mixedrun_steps(plant, start) == want

@@ -87,3 +87,22 @@ def test_a_fault_that_never_starts_is_reported_so(bench_with):
     loop.run_lockstep(core, 100, 2.0, peer=link.peer)
     (f,) = core.faults.report(core.t)
     assert f["start_s"] is None and f["end_s"] is None and f["detected_s"] is None
+
+
+def test_the_bcus_start_up_is_not_taken_for_a_faults_detection(bench_with):
+    # a BCU reports fail-safe until its inputs first pass supervision (BCU_Status every 50 ms): a fault from
+    # t = 0 that nothing on the bus can see stays undetected, not "seen after 1 ms"
+    core, link = bench_with(faults({"target": "pump", "kind": "fails_to_start", "at_s": 0.0}))
+    assert core.bcu_mode == 2  # what the handshake's last status said
+    loop.run_lockstep(core, 500, 2.0, peer=link.peer)
+    assert core.bcu_mode == 1 and core.bcu_healthy
+    (f,) = core.faults.report(core.t)
+    assert f["start_s"] == 0.0 and f["detected_s"] is None
+
+
+def test_a_plant_fault_is_injected_and_taken_back_at_its_end(bench_with):
+    core, link = bench_with(faults({"target": "motor", "kind": "derate", "max_nm": 5.0, "at_s": 0.2, "for_s": 0.3}))
+    loop.run_lockstep(core, 201, 2.0, peer=link.peer)
+    assert core.plant.injected.motor_max_nm == 5.0 and core.plant.faults is not None
+    loop.run_lockstep(core, 300, 2.0, peer=link.peer)
+    assert core.plant.faults is None  # healthy again: the plant's fast path
