@@ -47,7 +47,7 @@ def main() -> None:
         dec = timed_us(lambda spec=spec, data=data: codec.decode(spec.frame_id, data), args.n)
         print(f"{spec.name:18s} {enc[0]:8.1f} / {enc[1]:6.1f}   {dec[0]:8.1f} / {dec[1]:6.1f}")
 
-    # BCU cycle: take the bench's three input frames off a virtual bus, supervise, decide, encode
+    # BCU cycle: take the bench's four input frames off a virtual bus, supervise, decide, encode
     cfg = load_vehicle("yeo2002_10kw")
     bench = CanPort(open_bus(BusSettings("virtual", "bench-codec")), codec, (), "BENCH")
     node = links.bcu_node(BusSettings("virtual", "bench-codec"), codec, cfg, "I", 5.0)
@@ -55,6 +55,7 @@ def main() -> None:
     frames = {
         "BENCH_Sensor": {"master_cylinder_bar": 8.0},
         "BENCH_Vehicle": {"clutch_locked": True, "speed_kmh": 50.0, "motor_speed_rad_s": 300.0, "ratio": 1.0},
+        "BENCH_Motor": {"regen_actual_nm": 25.0},
         "BENCH_Battery": {"soc_pct": 60.0, "charge_limit_w": 30e3},
     }
     cycles = []
@@ -74,7 +75,7 @@ def main() -> None:
     assert node.mode == 1
     cycles.sort()
     print(
-        f"BCU cycle (receive + supervise 3 frames, Fig. 4, encode the command): median "
+        f"BCU cycle (receive + supervise 4 frames, Fig. 4, encode the command): median "
         f"{statistics.median(cycles):.1f} us, p99 {cycles[int(0.99 * (len(cycles) - 1))]:.1f} us"
     )
     bench.close()

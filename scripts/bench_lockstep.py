@@ -99,7 +99,7 @@ def budget(cycles: int = 3000) -> None:
 # the frames of ten lockstep cycles: bench 10 ms ones every cycle, 20 ms ones every other, the BCU's
 # command every cycle and its status every fifth (the DBC's cycle times)
 FRAME_MIX = (
-    ["BENCH_Vehicle", "BENCH_Sensor", "BCU_BrakeCmd"] * 10
+    ["BENCH_Vehicle", "BENCH_Motor", "BENCH_Sensor", "BCU_BrakeCmd"] * 10
     + ["BENCH_Battery", "BENCH_Hydraulics"] * 5
     + ["BCU_Status"] * 2
 )

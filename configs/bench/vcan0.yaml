@@ -13,7 +13,7 @@ bcu:
   blending: closed      # closed: front lowered by the regen the motor applied; open: by the request (paper)
   timeout_cycles: 5     # input frames missing for 5 cycle times put a node in fail-safe
   reply_timeout_s: 2.0  # lockstep: a BCU that does not answer a cycle in 2 s fails the run
-  startup_timeout_s: 60.0  # a spawned BCU starts in 1-2 s here, 20-30 s under emulation (QEMU without KVM)
+  startup_timeout_s: 300.0  # a BCU imported in a software-emulated guest took 64-107 s on a busy host
 plant_rate_hz: 1000        # plant step 1 ms; the CAN cycle is the DBC's (BENCH_Sensor, 10 ms)
 rig:                       # emulated rig hardware (docs/model.md#emulated-rig)
   sensor_range_max_bar: 250.0

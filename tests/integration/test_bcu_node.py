@@ -31,6 +31,7 @@ WAIT_S = 3.0  # generous: these machines stall threads for 100 ms at times; beha
 SENSOR = {"MasterCylPressure": 8.0}
 VEHICLE = {"ClutchLocked": 1, "VehicleSpeed": 50.0, "MotorSpeed": 300.0 * 30 / math.pi, "CvtRatio": 1.0}
 BATTERY = {"BatterySoc": 60.0, "ChargePowerLimit": 30.0}
+MOTOR = {"RegenTorqueActual": 25.0}  # a healthy motor applies the 25 N m the BCU asks at this point
 HYDRAULICS = {"PumpOn": 0, "ValveActive": 1, "AccumulatorPressure": 110.0, "FrontPressure": 4.0, "RearPressure": 8.0}
 
 
@@ -43,6 +44,7 @@ class Bench:
 
     def cycle(self) -> None:
         self.port.send("BENCH_Vehicle", VEHICLE)
+        self.port.send("BENCH_Motor", MOTOR)
         self.port.send("BENCH_Battery", BATTERY)
         self.port.send("BENCH_Hydraulics", HYDRAULICS)
         self.port.send("BENCH_Sensor", self.sensor)
@@ -59,7 +61,7 @@ class Bench:
             if sensor_frames is None:
                 self.cycle()
             else:
-                for name, values in (("BENCH_Vehicle", VEHICLE), ("BENCH_Battery", BATTERY)):
+                for name, values in (("BENCH_Vehicle", VEHICLE), ("BENCH_Motor", MOTOR), ("BENCH_Battery", BATTERY)):
                     self.port.send(name, values)
                 data = next(sensor_frames)
                 if data is not None:
@@ -72,7 +74,7 @@ class Bench:
 
 
 def expected(cfg):
-    m = Measurements(8.0, 50.0, 300.0, 1.0, 60.0, 30e3)
+    m = Measurements(8.0, 50.0, 300.0, 1.0, 60.0, 30e3, 25.0)
     return command(cfg.regen, geometry(cfg), m, "I")
 
 
