@@ -51,7 +51,7 @@ class Integrity:
     brakes' gains and lags) against what the car got (friction front and rear, regen at the wheels).
     A deficit above `threshold` of the demand counts once it has lasted `tolerance_s`: what supervision
     and the valve need to react, two CAN cycles plus the valve's lag to within 5 % (three of its time
-    constants, a first-order lag's 5 % settling time; docs/model.md#braking-integrity)."""
+    constants, a first-order lag's 5 % settling time; docs/model.md#braking-is-never-lost)."""
 
     tolerance_s: float
     threshold: float = 0.05

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from hil.criteria import RELATIONS
-from hil.faults import Fault
+from hil.faults import Fault, FaultError
 from hil.io.can.faults import ANY_MESSAGE, FrameFault
 from hil.io.can.port import CanPort
 from hil.io.record import schema
@@ -161,6 +161,8 @@ class FaultSchedule:
             plant = bench.plant
             plant.inject(plant.injected._replace(**fields))
             a.undo = lambda: plant.inject(plant.injected._replace(**{k: getattr(HEALTHY, k) for k in fields}))
+        elif f.target != "can":
+            raise FaultError(f"{f.name}: nothing on this bench injects it (it needs the session's {f.target} hook)")
         else:
             ffs = frame_faults(f, self._bench_sends)
             for ff in ffs:
