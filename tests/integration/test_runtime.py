@@ -249,9 +249,14 @@ def test_bad_input_exits_2_without_a_record(tmp_path):
 @pytest.mark.parametrize("command, code", [(["run", "udds"], 130), (["daemon", "--scenario", "udds"], 0)])
 def test_a_stop_at_any_moment_of_start_up_is_a_clean_stop(tmp_path, command, code):
     """SIGTERM at whatever point start-up has reached (imports, config, record, BCU, first steps): the
-    documented exit code and no traceback, never death by the signal."""
+    documented exit code and no traceback, never death by the signal. The points are counted from the end
+    of the bare interpreter's own start-up, measured here: before it no Python code of anyone's runs (it
+    took 20 ms on one day and 106 ms on a loaded one), so no program can catch a signal there."""
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "pass"], check=True)
+    interpreter_s = time.perf_counter() - t0
     for k, delay in enumerate((0.05, 0.3, 1.0, 2.0)):
-        got, output = stopped(*command, "--out", str(tmp_path / f"r{k}"), after_s=delay, alive=False)
+        got, output = stopped(*command, "--out", str(tmp_path / f"r{k}"), after_s=interpreter_s + delay, alive=False)
         assert got == code and "Traceback" not in output, (delay, output)
 
 
