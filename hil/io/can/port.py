@@ -120,17 +120,7 @@ class CanPort:
             for data, _ in frames[:-1]:
                 self._put(spec.frame_id, data, timestamp)
             data, k = frames[-1]
-        msg = can.Message(
-            timestamp=timestamp,
-            arbitration_id=spec.frame_id,
-            is_extended_id=False,
-            data=data,
-            is_rx=False,
-        )
-        self.bus.send(msg)
-        self.frames_tx += 1
-        if self.tap is not None:
-            self.tap(msg)
+        self._put(spec.frame_id, data, timestamp)
         return k
 
     def _put(self, frame_id: int, data: bytes, timestamp: float) -> None:
