@@ -11,6 +11,9 @@ from pathlib import Path
 import pytest
 import yaml
 
+from tests.support.short_faults import CASES as SHORT_CASES
+from tests.support.short_faults import check_reaction, short_case
+
 ROOT = Path(__file__).resolve().parents[2]
 CASES = sorted((ROOT / "configs" / "scenarios" / "faults").glob("*.yaml"))
 
@@ -39,6 +42,19 @@ def test_fault_case_meets_its_criteria(case: Path, tmp_path: Path) -> None:
         assert fault["end_s"] == pytest.approx(spec.get("until_s", s["duration_s"]), abs=1e-9)
         if fault["detected_s"] is not None:  # seen after it began, within the 0.2 s the matrix allows
             assert 0.0 < fault["reaction_s"] <= 0.2
+
+
+@pytest.mark.parametrize("case", SHORT_CASES)
+def test_the_short_form_of_a_case_reacts_as_the_socketcan_tier_expects(case: str, tmp_path: Path) -> None:
+    """The reference for tests/socketcan/test_vcan_faults.py: the same short case on the embedded bench."""
+    out = tmp_path / case
+    r = _cli(
+        "run", str(short_case(case, tmp_path)), "--config", str(ROOT / "configs/bench/embedded.yaml"), "--out", str(out)
+    )
+    assert r.returncode == 0, r.stdout + r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["verdict"] == "pass" and s["criteria_verdict"] == "pass" and all(c["passed"] for c in s["criteria"])
+    check_reaction(case, s, r.stdout)
 
 
 def _short(tmp_path: Path, faults: str = "") -> Path:
