@@ -58,6 +58,97 @@ class CriteriaError(ConfigError):
     """A criterion is malformed or names an unknown signal or summary key (a ConfigError, so a ValueError)."""
 
 
+class Range(NamedTuple):
+    """What a subject can physically be: a criterion whose bound lies beyond it can never pass."""
+
+    lo: float
+    hi: float
+    unit: str
+    why: str
+    integer: bool = False  # a count: only whole numbers
+    in_run: bool = False  # a time within the run: at most its duration, where that is known
+
+
+INF = math.inf
+# The numbers below are the sources' own; tests/unit/test_criteria_ranges.py holds them to those sources,
+# since criteria import nothing of the rig, the plant or the DBC.
+PRESSURE_MAX_BAR = 250.0  # the rig's full scale: the sensor's range, the valve driver's top command, the DBC's
+ACCUMULATOR_MAX_BAR = 300.0  # BENCH_Hydraulics.AccumulatorPressure's range (relief valves sit below it)
+TARGET_SPEED_MAX_KMH = 250.0  # a schedule above it is refused (driving_schedule.MAX_SPEED_KMH)
+_FLAG = "a 0/1 flag (its mean is the share of the time it was 1)"
+_PRESSURE = f"a gauge pressure, at most the rig's full scale of {PRESSURE_MAX_BAR:g} bar"
+_COUNT = "a count of events"
+# Every subject a criterion may name, signals.csv's columns and summary.json's numbers (hil/io/record/schema.py).
+# Wide on purpose: a range is where the value lies on any bench (pressures: up to the rig's full scale), so
+# what is refused is a criterion that can never pass, not one that is merely loose.
+RANGES: dict[str, Range] = {
+    # -- signals.csv
+    "t_s": Range(0, INF, "s", "simulated time from the run's start", in_run=True),
+    "target_speed_kmh": Range(0, TARGET_SPEED_MAX_KMH, "km/h", "a schedule's speed, refused above 250 km/h"),
+    "speed_kmh": Range(0, INF, "km/h", "the car does not roll backwards (the plant holds it at 0)"),
+    "distance_m": Range(0, INF, "m", "travelled, never negative"),
+    "accelerator": Range(0, 1, "", "a pedal opening 0..1"),
+    "brake_pedal_force_n": Range(0, INF, "N", "a pedal is pushed, never pulled"),
+    "master_cylinder_bar": Range(0, PRESSURE_MAX_BAR, "bar", _PRESSURE),
+    "sensor_bar": Range(0, PRESSURE_MAX_BAR, "bar", "the sensor's reading, clipped to its 0..250 bar range"),
+    "front_bar": Range(0, PRESSURE_MAX_BAR, "bar", _PRESSURE),
+    "rear_bar": Range(0, PRESSURE_MAX_BAR, "bar", _PRESSURE),
+    "accumulator_bar": Range(0, ACCUMULATOR_MAX_BAR, "bar", "a gauge pressure below the DBC's 300 bar"),
+    "pump_on": Range(0, 1, "", _FLAG),
+    "valve_active": Range(0, 1, "", _FLAG),
+    "front_command_bar": Range(0, PRESSURE_MAX_BAR, "bar", "the valve driver clips its set point to 0..250 bar"),
+    "regen_request_nm": Range(0, INF, "N m", "a braking torque, never negative"),
+    "regen_torque_nm": Range(0, INF, "N m", "a braking torque, never negative"),
+    "motor_torque_nm": Range(-INF, INF, "N m", "signed: driving or regenerating"),
+    "engine_torque_nm": Range(-INF, INF, "N m", "signed: friction makes it negative"),
+    "engine_speed_rpm": Range(0, INF, "rpm", "the shaft does not turn backwards"),
+    "ratio": Range(0, INF, "", "a CVT speed ratio, positive"),
+    "soc_pct": Range(0, 100, "%", "a state of charge"),
+    "battery_power_w": Range(-INF, INF, "W", "signed: discharging or charging"),
+    "fuel_g": Range(0, INF, "g", "fuel used, never negative"),
+    "front_brake_torque_nm": Range(0, INF, "N m", "friction brakes, never negative"),
+    "rear_brake_torque_nm": Range(0, INF, "N m", "friction brakes, never negative"),
+    "bcu_healthy": Range(0, 1, "", _FLAG),
+    "braking_demand_nm": Range(0, INF, "N m", "the driver's braking, never negative"),
+    "braking_deficit_nm": Range(-INF, INF, "N m", "signed: the car may get more than the demand"),
+    # -- summary.json (fuel_g is both: the same quantity)
+    "duration_s": Range(0, INF, "s", "the simulated time the scenario ran", in_run=True),
+    "distance_km": Range(0, INF, "km", "travelled, never negative"),
+    "traction_energy_wh": Range(0, INF, "Wh", "energy summed from positive work only"),
+    "braking_energy_wh": Range(0, INF, "Wh", "energy summed from positive work only"),
+    "regen_energy_wh": Range(0, INF, "Wh", "energy summed from positive work only"),
+    "friction_energy_wh": Range(0, INF, "Wh", "energy summed from positive work only"),
+    "soc_start": Range(0, 100, "%", "a state of charge"),
+    "soc_end": Range(0, 100, "%", "a state of charge"),
+    "speed_error_rms_kmh": Range(0, INF, "km/h", "of the error's magnitude"),
+    "speed_error_max_kmh": Range(0, INF, "km/h", "of the error's magnitude"),
+    "lateness_p99_us": Range(0, INF, "us", "a wake-up after its deadline (0 in lockstep)"),
+    "overruns": Range(0, INF, "", _COUNT, integer=True),
+    "real_time_factor": Range(0, INF, "", "simulated over wall time"),
+    "can_tx": Range(0, INF, "", _COUNT, integer=True),
+    "can_rx": Range(0, INF, "", _COUNT, integer=True),
+    "e2e_errors": Range(0, INF, "", _COUNT, integer=True),
+    "stale_frames": Range(0, INF, "", _COUNT, integer=True),
+    "bcu_timeouts": Range(0, INF, "", _COUNT, integer=True),
+    "valve_fallbacks": Range(0, INF, "", _COUNT, integer=True),
+    "implausible_commands": Range(0, INF, "", _COUNT, integer=True),
+    "pump_starts": Range(0, INF, "", _COUNT, integer=True),
+    "dropped_records": Range(0, INF, "", _COUNT, integer=True),
+    "braking_deficit_max_pct": Range(0, 100, "%", "a share of the demand (what the car got is never negative)"),
+    "braking_deficit_s": Range(0, INF, "s", "a time, never negative"),
+    "braking_deficit_episodes": Range(0, INF, "", _COUNT, integer=True),
+    "braking_deficit_tolerance_s": Range(0, INF, "s", "a time, never negative"),
+    "bcu_failsafe_s": Range(0, INF, "s", "a time, never negative"),
+    "bcu_fault_episodes": Range(0, INF, "", _COUNT, integer=True),
+    "can_frames_dropped": Range(0, INF, "", _COUNT, integer=True),
+    "fault_reaction_max_s": Range(0, INF, "s", "a time, never negative"),
+    "faults_undetected": Range(0, INF, "", _COUNT, integer=True),
+}
+_UNBOUNDED = Range(-INF, INF, "", "no range known")
+# a run ends on the plant step nearest its duration_s, up to half a step later: 10 ms covers 100 Hz and up
+RUN_END_SLACK_S = 0.01
+
+
 def unit_of(name: str) -> str:
     return UNITS.get(name.rsplit("_", 1)[-1], "") if "_" in name else ""
 
@@ -146,9 +237,15 @@ def _kind(value: object) -> str:
 
 
 def parse_criteria(
-    data: object, where: str, signals: Collection[str], summary_keys: Collection[str]
+    data: object,
+    where: str,
+    signals: Collection[str],
+    summary_keys: Collection[str],
+    duration_s: float | None = None,
 ) -> tuple[Criterion, ...]:
-    """Validate the `criteria:` list of a scenario; raises CriteriaError naming `where`, the index and name."""
+    """Validate the `criteria:` list of a scenario; raises CriteriaError naming `where`, the index and name.
+    A bound outside its subject's physical range (RANGES) or a window outside [0, duration_s] (when the
+    scenario gives its duration) is an error too: such a criterion could only fail after the run."""
     if data is None:
         return ()
     if not isinstance(data, list):
@@ -156,7 +253,7 @@ def parse_criteria(
     out: list[Criterion] = []
     seen: dict[str, int] = {}
     for i, item in enumerate(data):
-        c = _parse_one(item, f"{where}: criteria[{i}]", set(signals), set(summary_keys))
+        c = _parse_one(item, f"{where}: criteria[{i}]", set(signals), set(summary_keys), duration_s)
         if c.name in seen:
             raise CriteriaError(f"{where}: criteria[{i}] ({c.name}): name already used by criteria[{seen[c.name]}]")
         seen[c.name] = i
@@ -164,7 +261,7 @@ def parse_criteria(
     return tuple(out)
 
 
-def _parse_one(raw: object, at: str, signals: set[str], summary_keys: set[str]) -> Criterion:
+def _parse_one(raw: object, at: str, signals: set[str], summary_keys: set[str], duration_s: float | None) -> Criterion:
     name = raw.get("name") if isinstance(raw, dict) else None
     if isinstance(name, str) and name:
         at = f"{at} ({name})"
@@ -278,7 +375,90 @@ def _parse_one(raw: object, at: str, signals: set[str], summary_keys: set[str]) 
         fail("needs a bound: min, max or both, or compare")
     if lo is not None and hi is not None and lo > hi:
         fail(f"min {lo:g} is above max {hi:g}")
-    return Criterion(str(name), description, summary, signal, minus, stat, window, when, lo, hi, compare)
+    c = Criterion(str(name), description, summary, signal, minus, stat, window, when, lo, hi, compare)
+    why = cannot_hold(c, duration_s)
+    if why is not None:
+        fail(why)
+    return c
+
+
+# ------------------------------------------------------------------------------- physical ranges
+
+
+def _span(lo: float, hi: float, unit: str) -> str:
+    u = f" {unit}" if unit else ""
+    if hi == INF:
+        return f">= {lo:g}{u}" if lo > -INF else f"any value{u}"
+    return f"{lo:g}..{hi:g}{u}"
+
+
+def reachable(c: Criterion, duration_s: float | None = None) -> tuple[Range, str]:
+    """The values c's measurement can take on any run of `duration_s` (None: not known) and what is
+    measured: the subject's range through the stat, the difference and the window."""
+    if c.summary is not None:
+        r = RANGES.get(c.summary, _UNBOUNDED)
+        if r.in_run and duration_s is not None:
+            r = r._replace(hi=duration_s + RUN_END_SLACK_S, why=f"{r.why}: at most the scenario's {duration_s:g} s")
+        return r, c.summary
+    assert c.signal is not None and c.stat is not None  # a signal criterion has both (parse checks)
+    if c.stat == "fraction":
+        return Range(0, 1, "", "a share of the selected samples"), f"fraction of {c.signal}"
+    if c.stat == "duration_s":
+        if c.window_s is not None:
+            span, why = c.window_s[1] - c.window_s[0], "at most the window's length"
+        elif duration_s is not None:
+            span, why = duration_s, "at most the scenario's duration"
+        else:
+            span, why = INF, "a time, never negative"
+        return Range(0, span + RUN_END_SLACK_S, "s", why), f"duration_s of {c.signal}"
+    r = RANGES.get(c.signal, _UNBOUNDED)
+    if r.in_run and duration_s is not None:
+        r = r._replace(hi=duration_s + RUN_END_SLACK_S)
+    lo, hi, why, what = r.lo, r.hi, f"{c.signal}: {r.why}", c.signal
+    if c.minus is not None:
+        m = RANGES.get(c.minus, _UNBOUNDED)
+        lo, hi, what = lo - m.hi, hi - m.lo, f"{c.signal} - {c.minus}"
+        why = f"{c.signal} {_span(r.lo, r.hi, r.unit)} less {c.minus} {_span(m.lo, m.hi, m.unit)}"
+    if c.stat in ("rms", "absmax"):  # of the magnitude
+        lo, hi = (0.0 if lo < 0 < hi else min(abs(lo), abs(hi))), max(abs(lo), abs(hi))
+    elif c.stat == "change":  # last minus first of one quantity
+        lo, hi = lo - hi, hi - lo
+    return Range(lo, hi, r.unit, why), f"{c.stat} {what}"
+
+
+def cannot_hold(c: Criterion, duration_s: float | None = None) -> str | None:
+    """Why c can never pass, naming the key to blame ('min: ...'), or None. duration_s: the run's, if known."""
+    if c.window_s is not None:
+        t0, t1 = c.window_s
+        if t0 < 0:
+            return f"window_s[0]: {t0:g} s is before the run's start (t = 0 s)"
+        if duration_s is not None:
+            end = f"after the run's end ({duration_s:g} s)"
+            if t0 > duration_s + RUN_END_SLACK_S:
+                return f"window_s[0]: {t0:g} s is {end}"
+            if t1 > duration_s + RUN_END_SLACK_S:
+                return f"window_s[1]: {t1:g} s is {end}"
+    if c.min is None and c.max is None:
+        return None  # a compare: ordered against another run, not against a range
+    r, what = reachable(c, duration_s)
+    u = f" {r.unit}" if r.unit else ""
+    can_be = f"{what} is {_span(r.lo, r.hi, r.unit)} ({r.why})"
+    if c.min is not None and c.min > r.hi:
+        return f"min: {c.min:g}{u} can never be reached: {can_be}"
+    if c.max is not None and c.max < r.lo:
+        return f"max: {c.max:g}{u} can never be met: {can_be}"
+    if r.integer and c.min is not None and c.max is not None and math.ceil(c.min) > math.floor(c.max):
+        return f"min: {c.min:g} and max {c.max:g} have no whole number between them, and {what} is {r.why}"
+    return None
+
+
+def check_criteria(criteria: Collection[Criterion], where: str, duration_s: float | None) -> None:
+    """A run's criteria against its duration (where the scenario file did not give it, e.g. the whole
+    schedule's): raises CriteriaError naming `where`, the index, the name and the key."""
+    for i, c in enumerate(criteria):
+        why = cannot_hold(c, duration_s)
+        if why is not None:
+            raise CriteriaError(f"{where}: criteria[{i}] ({c.name}): {why}")
 
 
 # ---------------------------------------------------------------------------------------- evaluation

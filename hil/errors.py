@@ -5,6 +5,10 @@ Anything else that escapes is a bug in hil-bench and ends with a traceback (exit
 
 from __future__ import annotations
 
+import os
+
+EXCERPT_CHARS = 60  # of a file's content in a message: enough to recognise the line, never a screenful
+
 
 class HilError(Exception):
     """A user-caused error: bad input or setup. The message names the file and the key, line or frame
@@ -21,3 +25,56 @@ class ConfigError(HilError, ValueError):
 
 class DbcError(HilError, ValueError):
     """A DBC file that cannot be used: missing, unreadable, or without what the bench needs."""
+
+
+def _escape(ch: str) -> str:
+    if ch == "'":
+        return "\\'"
+    if ch == "\\":
+        return "\\\\"
+    if "\udc80" <= ch <= "\udcff":  # a byte that is not UTF-8 (surrogateescape): shown as the byte
+        return f"\\x{ord(ch) - 0xDC00:02x}"
+    return ch if ch.isprintable() else repr(ch)[1:-1]  # \n, \x1b, \u202e: what repr shows
+
+
+def excerpt(content: str | bytes | bytearray, limit: int = EXCERPT_CHARS) -> str:
+    """A file's content as an error message may show it: quoted, every control or non-printable
+    character escaped (as repr does), at most `limit` characters between the quotes, then "...".
+    A terminal never gets a raw byte of a file, and a binary file never fills the screen."""
+    if isinstance(content, (bytes, bytearray)):
+        # bytes that are not UTF-8 are shown as \xNN; only the head is decoded
+        content = bytes(content[: limit * 4]).decode("utf-8", "surrogateescape")
+    out: list[str] = []
+    used = 0
+    for ch in content:
+        piece = _escape(ch)
+        if used + len(piece) > limit:
+            return "'" + "".join(out) + "'..."
+        out.append(piece)
+        used += len(piece)
+    return "'" + "".join(out) + "'"
+
+
+def one_line(message: object, limit: int | None = None) -> str:
+    """A message (or a path, a name) as one terminal line: control and non-printable characters escaped,
+    the rest as it is (a path or name from a file or the command line may hold a newline or an escape
+    sequence); longer than `limit`, cut there and ended with "..."."""
+    text = str(message)
+    if limit is not None and len(text) > limit:
+        text = text[:limit]
+    else:
+        limit = None
+    out = "".join(ch if ch.isprintable() else _escape(ch) if ch not in "'\\" else ch for ch in text)
+    return out if limit is None else out + "..."
+
+
+PATH_CHARS = 240  # a path from a file, in a message: longer ones are not a real file's anyway
+
+
+def is_file(path: str | os.PathLike[str]) -> bool:
+    """Whether a path a user gave names a file; False, not an exception, for a name the system refuses
+    (too long, a NUL byte in it), so the caller's error names the path as for any missing file."""
+    try:
+        return os.path.isfile(path)
+    except (OSError, ValueError):
+        return False

@@ -10,7 +10,19 @@ from typing import Any, TypeVar
 
 from hil.errors import ConfigError
 
-__all__ = ["ConfigError", "ParamError", "check_fields", "from_mapping", "param", "require", "require_table"]
+__all__ = [
+    "ConfigError",
+    "ParamError",
+    "ParamInfo",
+    "check_fields",
+    "describe",
+    "fmt",
+    "from_mapping",
+    "in_domain",
+    "param",
+    "require",
+    "require_table",
+]
 
 T = TypeVar("T")
 
@@ -33,18 +45,62 @@ def param(
     ge: float | None = None,
     lt: float | None = None,
     le: float | None = None,
+    within: tuple[float, float] | None = None,
+    unit: str = "",
+    why: str = "",
     default: Any = _NO_DEFAULT,
     optional: bool = False,
 ) -> Any:
-    """A dataclass field with its meaning and physical bounds (applied element-wise to tables).
+    """A dataclass field with its meaning and bounds (applied element-wise to tables).
+
+    gt/ge/lt/le are the domain the model's equations need (a mass > 0, an efficiency <= 1); `within` is the
+    closed physical range lo..hi of a road vehicle or a brake rig, inside that domain, in `unit` ("" for a
+    dimensionless number), and `why` says where its two ends come from. A value outside either is refused.
     Records loaded from files have no defaults (every value is in the file); a default is for records
     built in code, which check_fields() then holds to the same bounds. optional=True: a file may leave
     the key out and get the default (for features a file opts into, like a scenario's pedal trace)."""
     if optional and default is _NO_DEFAULT:
         raise TypeError("an optional parameter needs a default")
+    if within is not None:
+        _check_within(doc, within, why, {"gt": gt, "ge": ge, "lt": lt, "le": le})
     return dataclasses.field(
-        default=default, metadata={"doc": doc, "gt": gt, "ge": ge, "lt": lt, "le": le, "optional": optional}
+        default=default,
+        metadata={
+            "doc": doc,
+            "gt": gt,
+            "ge": ge,
+            "lt": lt,
+            "le": le,
+            "within": within,
+            "unit": unit,
+            "why": why,
+            "optional": optional,
+        },
     )
+
+
+def _check_within(doc: str, within: tuple[float, float], why: str, domain: dict[str, float | None]) -> None:
+    """A declaration's range: finite, lo < hi, with a reason, and inside the domain (a programming error)."""
+    lo, hi = within
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi and why):
+        raise TypeError(f"{doc}: a range needs finite lo < hi and a why, got {within!r} {why!r}")
+    if not (in_domain(lo, domain) and in_domain(hi, domain)):
+        raise TypeError(f"{doc}: range {within!r} reaches outside the domain {domain!r}")
+
+
+def in_domain(x: float, domain: typing.Mapping[str, float | None]) -> bool:
+    """x satisfies the gt/ge/lt/le bounds given (None: no bound)."""
+    gt, ge, lt, le = (domain.get(b) for b in ("gt", "ge", "lt", "le"))
+    return (gt is None or x > gt) and (ge is None or x >= ge) and (lt is None or x < lt) and (le is None or x <= le)
+
+
+def fmt(x: float) -> str:
+    """A bound or value in a message: whole numbers in full (a seed of 4294967295, 100000 kg), else %g
+    with a short exponent."""
+    if float(x).is_integer() and abs(x) < 1e12:
+        return str(int(x))
+    mantissa, e, exponent = f"{x:g}".partition("e")
+    return f"{mantissa}e{int(exponent):+d}" if e else mantissa  # 1e-05 -> 1e-5, 1e+30 stays
 
 
 def check_fields(record: object) -> None:
@@ -81,6 +137,10 @@ def _number(value: object, key: str, meta: typing.Mapping[str, Any]) -> float:
         b = meta.get(bound)
         if b is not None and fails(b):
             raise ParamError(key, f"must be {word} {b:g} ({meta.get('doc', '')}), got {x:g}")
+    within = meta.get("within")
+    if within is not None and not within[0] <= x <= within[1]:
+        u = f" {meta['unit']}" if meta.get("unit") else ""
+        raise ParamError(key, f"{fmt(x)}{u} is outside {fmt(within[0])}..{fmt(within[1])}{u} ({meta['why']})")
     return x
 
 
@@ -168,3 +228,65 @@ def require_table(xs: tuple[float, ...], ys: tuple[float, ...], x_key: str, y_ke
     require(len(xs) >= 2, x_key, "a table needs at least two points")
     for n in range(1, len(xs)):
         require(xs[n] > xs[n - 1], x_key, f"must increase strictly, but [{n}] = {xs[n]:g} follows {xs[n - 1]:g}")
+
+
+@dataclasses.dataclass(frozen=True)
+class ParamInfo:
+    """One numeric parameter of a record, for documentation and tests (describe())."""
+
+    key: str  # dotted, as in the file: plant.vehicle.mass_kg
+    owner: type  # the record that declares it
+    doc: str
+    unit: str
+    within: tuple[float, float] | None
+    why: str
+    domain: dict[str, float | None]  # gt, ge, lt, le
+    integer: bool
+    table: bool  # a tuple of numbers, the range applies to each
+
+
+def _numeric(hint: Any) -> tuple[bool, bool] | None:
+    """(integer, table) for a number, a table of numbers or an optional number; None for anything else."""
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        inner = [a for a in typing.get_args(hint) if a is not type(None)]
+        return _numeric(inner[0]) if len(inner) == 1 else None
+    if typing.get_origin(hint) is tuple:
+        args = typing.get_args(hint)
+        return (False, True) if args and args[0] in (float, int) else None
+    if hint in (float, int):
+        return hint is int, False
+    return None
+
+
+def describe(cls: type, prefix: str = "") -> list[ParamInfo]:
+    """Every numeric parameter of the record `cls` and of the records nested in it, in declaration order,
+    keyed as a file names them."""
+    out: list[ParamInfo] = []
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        if not f.init:
+            continue
+        key = f"{prefix}.{f.name}" if prefix else f.name
+        hint = hints[f.name]
+        inner = [a for a in typing.get_args(hint) if a is not type(None)] or [hint]
+        if dataclasses.is_dataclass(inner[0]) and isinstance(inner[0], type):
+            out += describe(inner[0], key)
+            continue
+        kind = _numeric(hint)
+        if kind is None:
+            continue
+        m = f.metadata
+        out.append(
+            ParamInfo(
+                key,
+                cls,
+                m.get("doc", ""),
+                m.get("unit", ""),
+                m.get("within"),
+                m.get("why", ""),
+                {b: m.get(b) for b in ("gt", "ge", "lt", "le")},
+                kind[0],
+                kind[1],
+            )
+        )
+    return out

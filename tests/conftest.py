@@ -8,8 +8,11 @@ import os
 import pytest
 
 from hil.config import VehicleConfig
+from hil.io import mf4
 from hil.io.files.config import load_vehicle
 from tests.support import netns as _netns
+
+mf4()  # the tests write and read MF4 files in this process (the CLI imports asammdf only when it must)
 
 
 @pytest.fixture(scope="session")
@@ -53,3 +56,17 @@ def netns():
         yield name
     finally:
         _netns.delete(name)
+
+
+# Fixtures that cost a run or more, shared by several tests: under pytest-xdist (--dist loadgroup, as
+# pyproject.toml asks) the tests that use one go to the same worker, so the fixture is made once.
+SHARED_RUNS = ("udds10", "udds_embedded", "original", "runs")
+FIRST = ("test_socketcan_tier.py",)  # the longest single test (a QEMU guest): started first, not last
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        shared = [name for name in SHARED_RUNS if name in getattr(item, "fixturenames", ())]
+        if shared:
+            item.add_marker(pytest.mark.xdist_group(name=shared[0]))
+    items.sort(key=lambda item: item.path.name not in FIRST)  # stable: the rest keep their order

@@ -149,7 +149,7 @@ class BcuNode(Generic[PortT]):
             "algorithm_ii": 0 if self.algorithm == "I" else 1,
             "input_timeout": "timeout" in f,
             "crc_error": "crc" in f,
-            "counter_error": "counter" in f,
+            "counter_error": "counter" in f or "stale" in f,
             "dlc_error": "dlc" in f,
             "sensor_invalid": "invalid" in f,
             "regen_active": self.last_command.regen_torque_nm > 0.0,

@@ -17,13 +17,50 @@ from hil.params import param, require
 
 @dataclass(frozen=True)
 class RegenParams:
-    v1_kmh: float = param("W2(v) = 0 below V1, Fig. 3b (assumption: 10 km/h)", ge=0)
-    v2_kmh: float = param("W2(v) = 1 above V2, Fig. 3b (assumption: 20 km/h)", gt=0)
-    soc_full_weight_pct: float = param("W1(SOC) = 1 up to here, Fig. 3a (paper: 80 %)", ge=0, le=100)
-    soc_zero_weight_pct: float = param("W1(SOC) = 0 from here on, Fig. 3a (paper: 90 %)", ge=0, le=100)
-    torque_fraction_of_max: float = param("regen torque limit as a share of max motor torque (paper: 0.5)", gt=0, le=1)
+    v1_kmh: float = param(
+        "W2(v) = 0 below V1, Fig. 3b (assumption: 10 km/h)",
+        ge=0,
+        within=(0, 100),
+        unit="km/h",
+        why="0: regen down to standstill; above 100 km/h regen would never work in town",
+    )
+    v2_kmh: float = param(
+        "W2(v) = 1 above V2, Fig. 3b (assumption: 20 km/h)",
+        gt=0,
+        within=(1, 150),
+        unit="km/h",
+        why="just above V1 to a motorway speed (checked above V1)",
+    )
+    soc_full_weight_pct: float = param(
+        "W1(SOC) = 1 up to here, Fig. 3a (paper: 80 %)",
+        ge=0,
+        le=100,
+        within=(0, 100),
+        unit="%",
+        why="a state of charge: 0 empty, 100 full",
+    )
+    soc_zero_weight_pct: float = param(
+        "W1(SOC) = 0 from here on, Fig. 3a (paper: 90 %)",
+        ge=0,
+        le=100,
+        within=(0, 100),
+        unit="%",
+        why="a state of charge: 0 empty, 100 full",
+    )
+    torque_fraction_of_max: float = param(
+        "regen torque limit as a share of max motor torque (paper: 0.5)",
+        gt=0,
+        le=1,
+        within=(0.05, 1),
+        unit="",
+        why="a twentieth of the motor's torque to all of it",
+    )
     brake_detect_bar: float = param(
-        "master cylinder pressure below which the driver is not braking (above the sensor's noise)", ge=0
+        "master cylinder pressure below which the driver is not braking (above the sensor's noise)",
+        ge=0,
+        within=(0, 20),
+        unit="bar",
+        why="0: any pressure; 20 bar is a firm stop, not the onset of braking",
     )
 
     def __post_init__(self) -> None:

@@ -171,7 +171,7 @@ def _run_and_report(
     )
     if status is not None and sys.stderr.isatty():
         print(file=sys.stderr)  # end the status line before the summary
-    print(f"run record: {summary['record']}")
+    print(f"run record: {summary['record'] or 'none (nothing ran)'}")
     _print_summary(summary)
     if summary.get("record_error"):
         print(f"hil-bench: {summary['record_error']}", file=sys.stderr)
@@ -225,15 +225,36 @@ def faults(args: argparse.Namespace) -> int:
 
 
 def _default_out(name: str) -> Path:
+    """runs/<name>-<date>-<time>: a name is never a path (`../x`, `/abs/x` stay under runs/), and with the
+    stamp, the -2..-999 of a taken name and .partial (RunRecorder) it fits in a 255-byte NAME_MAX."""
+    import re
     import time
 
-    return Path("runs") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    room = 255 - len(f"-{stamp}-999.partial")
+    safe = re.sub(r"[^A-Za-z0-9._-]", "_", name).lstrip(".")[:room] or "run"  # ASCII: a byte a character
+    return Path("runs") / f"{safe}-{stamp}"
 
 
 def _out(args: argparse.Namespace) -> Path | None:
+    import os
+
     if args.out is not None and not args.out.strip():
         raise UsageError("--out: empty (leave it out for the default runs/<scenario>-<date>-<time>)")
-    return Path(args.out) if args.out else None
+    if not args.out:
+        return None
+    out = Path(args.out)
+    # a component beyond NAME_MAX (255 bytes) is ENAMETOOLONG at its first stat: a message, not a traceback;
+    # the last one is written as <name>.partial first (RunRecorder), so it has 8 bytes less
+    for i, part in enumerate(out.parts):
+        size = len(os.fsencode(part))
+        limit = 255 - len(".partial") if i == len(out.parts) - 1 else 255
+        if size > limit:
+            raise UsageError(
+                f"--out {args.out[:40]}...: {part[:40]}... is {size} bytes, more than the {limit} a "
+                f"{'record directory' if limit < 255 else 'directory'} name may have"
+            )
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
@@ -376,6 +397,8 @@ def bcu(args: argparse.Namespace) -> int:
     from hil.runtime import links
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    if args.parent_pid is not None:  # started by a bench: it stops when the bench is gone
+        links.watch_parent(args.parent_pid, STOP)
     codec = Codec(args.dbc) if args.dbc else Codec()
     bench, settings = _resolve(args, codec.bitrate)
     cfg = load_vehicle(args.vehicle or (bench.vehicle if bench else "yeo2002_10kw"))

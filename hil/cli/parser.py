@@ -142,6 +142,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--lockstep", action="store_true", help="answer each bench cycle at once instead of running on a 10 ms timer"
     )
     bcu.add_argument("--timeout-cycles", type=float, help="input timeout in cycle times of each frame (default: 5)")
+    bcu.add_argument(
+        "--parent-pid",
+        type=int,
+        metavar="PID",
+        help="stop (exit 0) when process PID, the bench that started this BCU, is gone (a bench passes its own)",
+    )
     bcu.set_defaults(func=commands.bcu)
 
     run = sub.add_parser(

@@ -9,13 +9,56 @@ from hil.params import param, require
 
 @dataclass(frozen=True)
 class AccumulatorParams:
-    gas_volume_l: float = param("gas volume at pre-charge (accumulator size)", gt=0)
-    precharge_bar: float = param("gas pre-charge pressure (assumption: 80 bar)", gt=0)
-    polytropic_index: float = param("gas law exponent n of p V^n = const (1 isothermal, 1.4 adiabatic)", ge=1, le=1.4)
-    pump_flow_cm3_s: float = param("pump delivery while on", gt=0)
-    relief_bar: float = param("pump relief valve setting", gt=0)
-    leakage_cm3_s: float = param("steady internal leakage of valves back to the reservoir", ge=0)
-    initial_bar: float = param("accumulator pressure at power-on", ge=0)
+    gas_volume_l: float = param(
+        "gas volume at pre-charge (accumulator size)",
+        gt=0,
+        within=(0.01, 10),
+        unit="l",
+        why="brake accumulators hold 0.1-1 l of gas",
+    )
+    precharge_bar: float = param(
+        "gas pre-charge pressure (assumption: 80 bar)",
+        gt=0,
+        within=(1, 300),
+        unit="bar",
+        why="gauge pressure below the relief valve; 300 bar is the DBC's AccumulatorPressure range",
+    )
+    polytropic_index: float = param(
+        "gas law exponent n of p V^n = const (1 isothermal, 1.4 adiabatic)",
+        ge=1,
+        le=1.4,
+        within=(1, 1.4),
+        unit="",
+        why="isothermal (1) to adiabatic nitrogen (1.4)",
+    )
+    pump_flow_cm3_s: float = param(
+        "pump delivery while on",
+        gt=0,
+        within=(0.1, 200),
+        unit="cm3/s",
+        why="a brake system's electric pump delivers a few cm3/s",
+    )
+    relief_bar: float = param(
+        "pump relief valve setting",
+        gt=0,
+        within=(1, 300),
+        unit="bar",
+        why="gauge pressure; 300 bar is the DBC's AccumulatorPressure range",
+    )
+    leakage_cm3_s: float = param(
+        "steady internal leakage of valves back to the reservoir",
+        ge=0,
+        within=(0, 50),
+        unit="cm3/s",
+        why="0: tight; checked to be below the pump's delivery",
+    )
+    initial_bar: float = param(
+        "accumulator pressure at power-on",
+        ge=0,
+        within=(0, 300),
+        unit="bar",
+        why="gauge pressure, at most the relief setting",
+    )
 
     def __post_init__(self) -> None:
         require(self.relief_bar > self.precharge_bar, "relief_bar", "must be above precharge_bar")

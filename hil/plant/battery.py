@@ -11,16 +11,79 @@ from hil.plant.table import Table
 
 @dataclass(frozen=True)
 class BatteryParams:
-    capacity_kwh: float = param("full-charge energy B_F of eq. (9) (assumption: 1.5 kWh NiMH)", gt=0)
-    soc_min_pct: float = param("lowest usable SOC: discharge stops here", ge=0, le=100)
-    soc_max_pct: float = param("highest usable SOC: charge stops here", ge=0, le=100)
-    soc_table_pct: tuple[float, ...] = param("SOC breakpoints of the OCV and resistance tables", ge=0, le=100)
-    ocv_v: tuple[float, ...] = param("open-circuit voltage of the pack", gt=0)
-    r_discharge_ohm: tuple[float, ...] = param("internal resistance while discharging", gt=0)
-    r_charge_ohm: tuple[float, ...] = param("internal resistance while charging", gt=0)
-    voltage_min_v: float = param("lowest terminal voltage allowed", gt=0)
-    voltage_max_v: float = param("highest terminal voltage allowed", gt=0)
-    current_max_a: float = param("current limit, both directions", gt=0)
+    capacity_kwh: float = param(
+        "full-charge energy B_F of eq. (9) (assumption: 1.5 kWh NiMH)",
+        gt=0,
+        within=(0.1, 200),
+        unit="kWh",
+        why="a mild hybrid's pack (0.2 kWh) to a large electric car's",
+    )
+    soc_min_pct: float = param(
+        "lowest usable SOC: discharge stops here",
+        ge=0,
+        le=100,
+        within=(0, 100),
+        unit="%",
+        why="a state of charge: 0 empty, 100 full",
+    )
+    soc_max_pct: float = param(
+        "highest usable SOC: charge stops here",
+        ge=0,
+        le=100,
+        within=(0, 100),
+        unit="%",
+        why="a state of charge: 0 empty, 100 full",
+    )
+    soc_table_pct: tuple[float, ...] = param(
+        "SOC breakpoints of the OCV and resistance tables",
+        ge=0,
+        le=100,
+        within=(0, 100),
+        unit="%",
+        why="a state of charge: 0 empty, 100 full",
+    )
+    ocv_v: tuple[float, ...] = param(
+        "open-circuit voltage of the pack",
+        gt=0,
+        within=(1, 1000),
+        unit="V",
+        why="one cell (1-4 V) to an 800 V-class pack",
+    )
+    r_discharge_ohm: tuple[float, ...] = param(
+        "internal resistance while discharging",
+        gt=0,
+        within=(1e-4, 10),
+        unit="ohm",
+        why="a large low-voltage pack (about 1 mohm) to a small high-voltage NiMH pack (about 1 ohm)",
+    )
+    r_charge_ohm: tuple[float, ...] = param(
+        "internal resistance while charging",
+        gt=0,
+        within=(1e-4, 10),
+        unit="ohm",
+        why="a large low-voltage pack (about 1 mohm) to a small high-voltage NiMH pack (about 1 ohm)",
+    )
+    voltage_min_v: float = param(
+        "lowest terminal voltage allowed",
+        gt=0,
+        within=(1, 1000),
+        unit="V",
+        why="one cell's cut-off (about 1 V) to an 800 V-class pack's",
+    )
+    voltage_max_v: float = param(
+        "highest terminal voltage allowed",
+        gt=0,
+        within=(1, 1000),
+        unit="V",
+        why="one cell's charge limit (1.5-4.2 V) to an 800 V-class pack's",
+    )
+    current_max_a: float = param(
+        "current limit, both directions",
+        gt=0,
+        within=(1, 2000),
+        unit="A",
+        why="a small hybrid pack (about 100 A) to a large traction pack's peak",
+    )
     ocv: Table = field(init=False, repr=False, compare=False)
     r_dis: Table = field(init=False, repr=False, compare=False)
     r_chg: Table = field(init=False, repr=False, compare=False)
@@ -34,7 +97,19 @@ class BatteryParams:
         )
         require(self.voltage_max_v > self.voltage_min_v, "voltage_max_v", "must be above voltage_min_v")
         soc = tuple(s / 100.0 for s in self.soc_table_pct)
-        object.__setattr__(self, "ocv", Table(soc, self.ocv_v))
+        ocv = Table(soc, self.ocv_v)
+        low, high = ocv(self.soc_min_pct / 100.0), ocv(self.soc_max_pct / 100.0)
+        require(
+            low > self.voltage_min_v,
+            "voltage_min_v",
+            f"must be below the open-circuit voltage at soc_min_pct ({low:g} V): the pack could not discharge there",
+        )
+        require(
+            high < self.voltage_max_v,
+            "voltage_max_v",
+            f"must be above the open-circuit voltage at soc_max_pct ({high:g} V): the pack could not charge there",
+        )
+        object.__setattr__(self, "ocv", ocv)
         object.__setattr__(self, "r_dis", Table(soc, self.r_discharge_ohm))
         object.__setattr__(self, "r_chg", Table(soc, self.r_charge_ohm))
 

@@ -10,12 +10,44 @@ from hil.plant.table import Table
 
 @dataclass(frozen=True)
 class CvtParams:
-    ratio_min: float = param("overdrive end of the speed ratio range (Table 1: 0.455)", gt=0)
-    ratio_max: float = param("low end of the speed ratio range (Table 1: 2.47)", gt=0)
-    shift_ratio: tuple[float, ...] = param("ratio breakpoints of b(i)", gt=0)
-    shift_coefficient_per_n_rad: tuple[float, ...] = param("b(i) of eq. (10), after Ide et al.", gt=0)
-    thrust_gain_n: float = param("primary thrust offset F_p - F_p* per unit ratio error", gt=0)
-    thrust_limit_n: float = param("largest primary thrust offset the ratio valve can give", gt=0)
+    ratio_min: float = param(
+        "overdrive end of the speed ratio range (Table 1: 0.455)",
+        gt=0,
+        within=(0.2, 5),
+        unit="",
+        why="transmission ratios run from an overdrive of about 0.4 to a first gear of about 4-5",
+    )
+    ratio_max: float = param(
+        "low end of the speed ratio range (Table 1: 2.47)",
+        gt=0,
+        within=(0.2, 5),
+        unit="",
+        why="transmission ratios run from an overdrive of about 0.4 to a first gear of about 4-5",
+    )
+    shift_ratio: tuple[float, ...] = param(
+        "ratio breakpoints of b(i)", gt=0, within=(0.2, 5), unit="", why="as ratio_min and ratio_max"
+    )
+    shift_coefficient_per_n_rad: tuple[float, ...] = param(
+        "b(i) of eq. (10), after Ide et al.",
+        gt=0,
+        within=(1e-8, 1e-4),
+        unit="1/(N rad)",
+        why="Ide et al. measured about 1e-6; two decades either side",
+    )
+    thrust_gain_n: float = param(
+        "primary thrust offset F_p - F_p* per unit ratio error",
+        gt=0,
+        within=(10, 1e6),
+        unit="N",
+        why="a belt CVT's primary thrust is 10-50 kN; the gain sets a shift time constant of ms to minutes",
+    )
+    thrust_limit_n: float = param(
+        "largest primary thrust offset the ratio valve can give",
+        gt=0,
+        within=(10, 1e5),
+        unit="N",
+        why="a fraction of the 10-50 kN a belt CVT's primary pulley is clamped with",
+    )
     b: Table = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -25,6 +57,12 @@ class CvtParams:
             f"must be above ratio_min ({self.ratio_min:g}): the range is upside down",
         )
         require_table(self.shift_ratio, self.shift_coefficient_per_n_rad, "shift_ratio", "shift_coefficient_per_n_rad")
+        require(
+            self.shift_ratio[0] <= self.ratio_min and self.shift_ratio[-1] >= self.ratio_max,
+            "shift_ratio",
+            f"must span ratio_min to ratio_max ({self.ratio_min:g}-{self.ratio_max:g}), but spans "
+            f"{self.shift_ratio[0]:g}-{self.shift_ratio[-1]:g}: b(i) would be made up at the ends",
+        )
         object.__setattr__(self, "b", Table(self.shift_ratio, self.shift_coefficient_per_n_rad))
 
 

@@ -5,19 +5,62 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from hil.params import param
+from hil.params import param, require
+
+PEDAL_FORCE_MAX_N = 2000.0  # no driver pushes harder: a strong one's hardest is about 1500 N
+GAIN_WHY = "0: none; 10 puts the pedal on its stop at a tenth of a unit of error, beyond any smooth driver"
 
 
 @dataclass(frozen=True)
 class DriverParams:
-    kp_per_mps: float = param("pedal per m/s of speed error", ge=0)
-    ki_per_m: float = param("pedal per m of integrated speed error", ge=0)
-    kd_s_per_m: float = param("pedal per m/s^2 of measured acceleration (derivative on measurement)", ge=0)
-    feedforward_s2_per_m: float = param("pedal per m/s^2 of target acceleration", ge=0)
-    preview_s: float = param("how far ahead on the schedule the driver looks", ge=0)
-    acceleration_filter_s: float = param("time constant of the measured-acceleration filter", gt=0)
-    brake_force_max_n: float = param("pedal force at full brake command", gt=0)
-    hold_brake_force_n: float = param("pedal force kept on at standstill", ge=0)
+    kp_per_mps: float = param("pedal per m/s of speed error", ge=0, within=(0, 10), unit="s/m", why=GAIN_WHY)
+    ki_per_m: float = param("pedal per m of integrated speed error", ge=0, within=(0, 10), unit="1/m", why=GAIN_WHY)
+    kd_s_per_m: float = param(
+        "pedal per m/s^2 of measured acceleration (derivative on measurement)",
+        ge=0,
+        within=(0, 10),
+        unit="s2/m",
+        why=GAIN_WHY,
+    )
+    feedforward_s2_per_m: float = param(
+        "pedal per m/s^2 of target acceleration", ge=0, within=(0, 10), unit="s2/m", why=GAIN_WHY
+    )
+    preview_s: float = param(
+        "how far ahead on the schedule the driver looks",
+        ge=0,
+        within=(0, 10),
+        unit="s",
+        why="0: none; a driver reads the road a few seconds ahead",
+    )
+    acceleration_filter_s: float = param(
+        "time constant of the measured-acceleration filter",
+        gt=0,
+        within=(1e-5, 10),
+        unit="s",
+        why="below a plant step to far slower than any braking",
+    )
+    brake_force_max_n: float = param(
+        "pedal force at full brake command",
+        gt=0,
+        within=(1, PEDAL_FORCE_MAX_N),
+        unit="N",
+        why="a light touch to the hardest push of a strong driver (about 1500 N)",
+    )
+    hold_brake_force_n: float = param(
+        "pedal force kept on at standstill",
+        ge=0,
+        within=(0, PEDAL_FORCE_MAX_N),
+        unit="N",
+        why="0: none; at most brake_force_max_n (checked)",
+    )
+
+    def __post_init__(self) -> None:
+        require(
+            self.hold_brake_force_n <= self.brake_force_max_n,
+            "hold_brake_force_n",
+            f"{self.hold_brake_force_n:g} N is above brake_force_max_n ({self.brake_force_max_n:g} N), the pedal "
+            "force of a full brake: holding the car at a stop takes no more",
+        )
 
 
 class DriverState(NamedTuple):

@@ -14,21 +14,114 @@ from hil.units import RPM
 
 @dataclass(frozen=True)
 class EngineParams:
-    displacement_l: float = param("swept volume (Table 1: 1600 cm3)", gt=0, lt=10)
-    inertia_kg_m2: float = param("engine and clutch inertia J_e", gt=0)
-    idle_speed_rpm: float = param("idle speed held by the idle governor", gt=0)
-    max_speed_rpm: float = param("rev limit", gt=0)
-    torque_curve_speed_rpm: tuple[float, ...] = param("breakpoints of the full-load curve", ge=0)
-    torque_curve_nm: tuple[float, ...] = param("full-load brake torque (Table 1: 140 N m max)", ge=0)
-    friction_mep_bar: float = param("friction mean effective pressure, constant term", ge=0)
-    friction_mep_per_krpm_bar: float = param("friction MEP per 1000 r/min", ge=0)
-    friction_mep_per_krpm2_bar: float = param("friction MEP per (1000 r/min)^2", ge=0)
-    indicated_efficiency: float = param("Willans line slope: indicated work per fuel energy", gt=0, lt=0.6)
-    fuel_lhv_mj_kg: float = param("fuel lower heating value", gt=0)
-    aux_loss_nm: float = param("auxiliary device loss T_LOSS of eq. (7)", ge=0)
-    ool_torque_fraction: float = param("optimal operating line as a fraction of full-load torque", gt=0, le=1)
-    ool_min_speed_rpm: float = param("lowest engine speed the operating line uses", gt=0)
-    ool_max_speed_rpm: float = param("highest engine speed the operating line uses (below the rev limit)", gt=0)
+    displacement_l: float = param(
+        "swept volume (Table 1: 1600 cm3)",
+        gt=0,
+        lt=10,
+        within=(0.1, 8),
+        unit="l",
+        why="a scooter's single cylinder (0.1 l) to a big car V8 (8 l)",
+    )
+    inertia_kg_m2: float = param(
+        "engine and clutch inertia J_e",
+        gt=0,
+        within=(0.02, 5),
+        unit="kg m2",
+        why="a small engine with its flywheel (about 0.05) to a truck diesel (about 3)",
+    )
+    idle_speed_rpm: float = param(
+        "idle speed held by the idle governor",
+        gt=0,
+        within=(400, 1500),
+        unit="r/min",
+        why="a truck diesel idles at about 500, a small petrol engine at 700-1000",
+    )
+    max_speed_rpm: float = param(
+        "rev limit",
+        gt=0,
+        within=(1500, 10_000),
+        unit="r/min",
+        why="a truck diesel's governor (about 2200) to a sports engine's limiter (about 9000)",
+    )
+    torque_curve_speed_rpm: tuple[float, ...] = param(
+        "breakpoints of the full-load curve",
+        ge=0,
+        within=(0, 10_000),
+        unit="r/min",
+        why="standstill to the highest rev limit above",
+    )
+    torque_curve_nm: tuple[float, ...] = param(
+        "full-load brake torque (Table 1: 140 N m max)",
+        ge=0,
+        within=(0, 3000),
+        unit="N m",
+        why="no torque to a heavy truck diesel's (car engines 100-600 N m)",
+    )
+    friction_mep_bar: float = param(
+        "friction mean effective pressure, constant term",
+        ge=0,
+        within=(0, 3),
+        unit="bar",
+        why="Chen-Flynn constant terms of car engines are 0.2-1 bar",
+    )
+    friction_mep_per_krpm_bar: float = param(
+        "friction MEP per 1000 r/min",
+        ge=0,
+        within=(0, 1),
+        unit="bar",
+        why="0.05-0.3 bar per 1000 r/min for car engines",
+    )
+    friction_mep_per_krpm2_bar: float = param(
+        "friction MEP per (1000 r/min)^2",
+        ge=0,
+        within=(0, 0.5),
+        unit="bar",
+        why="0.01-0.1 bar per (1000 r/min)^2; 0.5 would give 50 bar of friction at 10000 r/min",
+    )
+    indicated_efficiency: float = param(
+        "Willans line slope: indicated work per fuel energy",
+        gt=0,
+        lt=0.6,
+        within=(0.2, 0.55),
+        unit="",
+        why="a spark-ignition engine 0.35-0.40, a diesel up to 0.5",
+    )
+    fuel_lhv_mj_kg: float = param(
+        "fuel lower heating value",
+        gt=0,
+        within=(15, 125),
+        unit="MJ/kg",
+        why="methanol (20) to hydrogen (120); gasoline 43, diesel 43",
+    )
+    aux_loss_nm: float = param(
+        "auxiliary device loss T_LOSS of eq. (7)",
+        ge=0,
+        within=(0, 50),
+        unit="N m",
+        why="belt-driven accessories take a few N m; 50 N m is a big truck's",
+    )
+    ool_torque_fraction: float = param(
+        "optimal operating line as a fraction of full-load torque",
+        gt=0,
+        le=1,
+        within=(0.3, 1),
+        unit="",
+        why="below a third of full load the line would throttle the engine into its worst efficiency; 1 is full load",
+    )
+    ool_min_speed_rpm: float = param(
+        "lowest engine speed the operating line uses",
+        gt=0,
+        within=(400, 10_000),
+        unit="r/min",
+        why="between idle and the rev limit (checked against both)",
+    )
+    ool_max_speed_rpm: float = param(
+        "highest engine speed the operating line uses (below the rev limit)",
+        gt=0,
+        within=(400, 10_000),
+        unit="r/min",
+        why="between idle and the rev limit (checked against both)",
+    )
     curve: Table = field(init=False, repr=False, compare=False)
     ool: Table = field(init=False, repr=False, compare=False)
 
@@ -48,6 +141,13 @@ class EngineParams:
             self.ool_min_speed_rpm < self.ool_max_speed_rpm < self.max_speed_rpm,
             "ool_max_speed_rpm",
             "must lie between ool_min_speed_rpm and max_speed_rpm (the rev limiter cuts fuel there)",
+        )
+        speeds = self.torque_curve_speed_rpm
+        require(
+            speeds[0] <= self.idle_speed_rpm and speeds[-1] >= self.max_speed_rpm,
+            "torque_curve_speed_rpm",
+            f"must span idle_speed_rpm to max_speed_rpm ({self.idle_speed_rpm:g}-{self.max_speed_rpm:g}), "
+            f"but spans {speeds[0]:g}-{speeds[-1]:g}: the engine would run where its full load is made up",
         )
         w = np.asarray(self.torque_curve_speed_rpm) * RPM
         object.__setattr__(self, "curve", Table(w, self.torque_curve_nm))

@@ -26,11 +26,43 @@ from hil.params import param, require
 
 @dataclass(frozen=True)
 class StrategyParams:
-    assist_threshold_kw: float = param("shaft power demand above which the motor assists", ge=0)
-    target_soc_pct: float = param("charge-sustaining target", gt=0, lt=100)
-    charge_gain_kw_per_pct: float = param("charging power per % of SOC below target", ge=0)
-    charge_power_max_kw: float = param("cap of the charge-sustaining power", ge=0)
-    assist_soc_floor_pct: float = param("SOC at which motor assist has faded to nothing", ge=0, lt=100)
+    assist_threshold_kw: float = param(
+        "shaft power demand above which the motor assists",
+        ge=0,
+        within=(0, 500),
+        unit="kW",
+        why="0: the motor always assists; 500 kW is beyond any road vehicle's engine",
+    )
+    target_soc_pct: float = param(
+        "charge-sustaining target",
+        gt=0,
+        lt=100,
+        within=(1, 99),
+        unit="%",
+        why="a state of charge strictly inside empty and full (checked against the battery's usable range)",
+    )
+    charge_gain_kw_per_pct: float = param(
+        "charging power per % of SOC below target",
+        ge=0,
+        within=(0, 100),
+        unit="kW/%",
+        why="0: no charge sustaining; 100 kW per % would slam the cap at any error",
+    )
+    charge_power_max_kw: float = param(
+        "cap of the charge-sustaining power",
+        ge=0,
+        within=(0, 500),
+        unit="kW",
+        why="0: none; at most a large motor's rating",
+    )
+    assist_soc_floor_pct: float = param(
+        "SOC at which motor assist has faded to nothing",
+        ge=0,
+        lt=100,
+        within=(0, 99),
+        unit="%",
+        why="a state of charge below full (checked against target_soc_pct)",
+    )
 
     def __post_init__(self) -> None:
         require(

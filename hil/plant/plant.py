@@ -10,7 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from hil.params import param
+from hil.params import param, require
 from hil.plant import battery, cvt, engine, motor, vehicle, wheel_brakes
 from hil.plant.accumulator import AccumulatorParams, fluid_cm3, fluid_step_cm3, pressure_bar
 from hil.plant.battery import BatteryParams
@@ -41,7 +41,40 @@ class PlantParams:
     wheel_brakes: WheelBrakeParams
     reducing_valve: ReducingValveParams
     accumulator: AccumulatorParams
-    auxiliary_electrical_load_w: float = param("12 V system load on the traction battery (DC-DC)", ge=0)
+    auxiliary_electrical_load_w: float = param(
+        "12 V system load on the traction battery (DC-DC)",
+        ge=0,
+        within=(0, 5000),
+        unit="W",
+        why="0: none; a car's 12 V network draws 0.2-2 kW, its DC-DC converter gives at most a few kW",
+    )
+
+    def __post_init__(self) -> None:
+        # values of two blocks that contradict each other (each block checks its own)
+        require(
+            self.motor.max_speed_rpm >= self.engine.max_speed_rpm,
+            "motor.max_speed_rpm",
+            f"must be at least engine.max_speed_rpm ({self.engine.max_speed_rpm:g} r/min): the motor is on the "
+            "engine's shaft, which the engine spins up to its rev limit",
+        )
+        b = self.battery
+        require(
+            b.soc_min_pct < self.strategy.target_soc_pct < b.soc_max_pct,
+            "strategy.target_soc_pct",
+            f"must lie within the battery's usable range ({b.soc_min_pct:g}-{b.soc_max_pct:g} %)",
+        )
+        require(
+            self.wheel_brakes.effective_radius_m < self.vehicle.tyre_radius_m,
+            "wheel_brakes.effective_radius_m",
+            f"must be below vehicle.tyre_radius_m ({self.vehicle.tyre_radius_m:g} m): the brake is inside the wheel",
+        )
+        acc = self.accumulator
+        require(
+            acc.leakage_cm3_s < acc.pump_flow_cm3_s,
+            "accumulator.leakage_cm3_s",
+            f"must be below accumulator.pump_flow_cm3_s ({acc.pump_flow_cm3_s:g} cm3/s): the pump could never "
+            "charge it",
+        )
 
 
 class PlantInputs(NamedTuple):

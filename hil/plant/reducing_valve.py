@@ -9,8 +9,20 @@ from hil.params import param
 
 @dataclass(frozen=True)
 class ReducingValveParams:
-    lag_s: float = param("first-order lag of front pressure behind the command (assumption: 20 ms)", gt=0)
-    rate_limit_bar_s: float = param("fastest rise or fall of the regulated pressure", gt=0)
+    lag_s: float = param(
+        "first-order lag of front pressure behind the command (assumption: 20 ms)",
+        gt=0,
+        within=(1e-4, 1),
+        unit="s",
+        why="a proportional valve settles in 10-100 ms; 0.1 ms is below a plant step, 1 s a stuck spool",
+    )
+    rate_limit_bar_s: float = param(
+        "fastest rise or fall of the regulated pressure",
+        gt=0,
+        within=(1, 1e4),
+        unit="bar/s",
+        why="ABS and ESC valves move pressure at up to a few thousand bar/s",
+    )
 
 
 def regulated_pressure_bar(

@@ -10,12 +10,36 @@ from hil.params import param
 
 @dataclass(frozen=True)
 class StrokeSimulatorParams:
-    piston_diameter_mm: float = param("simulator piston diameter", gt=0)
-    preload_n: float = param("preload of the first spring", ge=0)
-    spring1_n_mm: float = param("rate of the soft first spring", gt=0)
-    spring2_n_mm: float = param("rate of the stiff second spring, in parallel once engaged", gt=0)
-    spring2_gap_mm: float = param("piston travel at which the second spring engages", ge=0)
-    max_travel_mm: float = param("piston travel to the end stop", gt=0)
+    piston_diameter_mm: float = param(
+        "simulator piston diameter", gt=0, within=(5, 60), unit="mm", why="of the order of a master cylinder's bore"
+    )
+    preload_n: float = param(
+        "preload of the first spring", ge=0, within=(0, 2000), unit="N", why="0: none; 2000 N is 64 bar on 20 mm"
+    )
+    spring1_n_mm: float = param(
+        "rate of the soft first spring",
+        gt=0,
+        within=(1, 5000),
+        unit="N/mm",
+        why="sized to take a caliper's few cm3 over tens of bar",
+    )
+    spring2_n_mm: float = param(
+        "rate of the stiff second spring, in parallel once engaged",
+        gt=0,
+        within=(1, 10_000),
+        unit="N/mm",
+        why="stiffer than the first, as a caliper stiffens with pressure",
+    )
+    spring2_gap_mm: float = param(
+        "piston travel at which the second spring engages",
+        ge=0,
+        within=(0, 100),
+        unit="mm",
+        why="0: both springs from the start; at most the longest stroke below",
+    )
+    max_travel_mm: float = param(
+        "piston travel to the end stop", gt=0, within=(1, 100), unit="mm", why="a pedal's worth of fluid: 1-100 mm"
+    )
 
     @property
     def area_mm2(self) -> float:

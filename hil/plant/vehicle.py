@@ -10,19 +10,90 @@ from hil.params import param
 
 @dataclass(frozen=True)
 class VehicleParams:
-    mass_kg: float = param("vehicle test mass (Table 1)", gt=0)
-    frontal_area_m2: float = param("front projected area (Table 1)", gt=0)
-    drag_coefficient: float = param("aerodynamic drag coefficient Cd (Table 1)", gt=0, lt=2)
-    tyre_radius_m: float = param("tyre rolling radius R_t (Table 1)", gt=0.1, lt=1)
-    rolling_resistance_coefficient: float = param(
-        "rolling resistance f_r (chosen default, docs/model.md#vehicle)", ge=0, lt=0.1
+    mass_kg: float = param(
+        "vehicle test mass (Table 1)",
+        gt=0,
+        within=(100, 100_000),
+        unit="kg",
+        why="a light quadricycle to a loaded heavy truck",
     )
-    air_density_kg_m3: float = param("air density (chosen default, docs/model.md#vehicle)", gt=0, lt=2)
-    gravity_m_s2: float = param("gravitational acceleration", gt=9, lt=10.5)
-    wheel_inertia_kg_m2: float = param("rotating inertia of all four wheels and brake discs J_w", ge=0)
-    final_drive_ratio: float = param("final reduction gear ratio N (Table 1)", gt=0)
-    final_drive_efficiency: float = param("final reduction gear efficiency eta_D", gt=0, le=1)
-    cvt_efficiency: float = param("CVT efficiency eta_T", gt=0, le=1)
+    frontal_area_m2: float = param(
+        "front projected area (Table 1)",
+        gt=0,
+        within=(0.5, 15),
+        unit="m2",
+        why="a narrow single-seater to a bus or truck (about 10 m2)",
+    )
+    drag_coefficient: float = param(
+        "aerodynamic drag coefficient Cd (Table 1)",
+        gt=0,
+        lt=2,
+        within=(0.1, 1.5),
+        unit="",
+        why="a streamlined record car (0.15) to a truck without fairings (about 1)",
+    )
+    tyre_radius_m: float = param(
+        "tyre rolling radius R_t (Table 1)",
+        gt=0.1,
+        lt=1,
+        within=(0.15, 0.8),
+        unit="m",
+        why="a 10 in city-car wheel to a truck or tractor tyre",
+    )
+    rolling_resistance_coefficient: float = param(
+        "rolling resistance f_r (chosen default, docs/model.md#vehicle)",
+        ge=0,
+        lt=0.1,
+        within=(0.001, 0.05),
+        unit="",
+        why="a steel wheel on rail (0.001) to a car tyre on a poor road (about 0.03); car tyres on asphalt 0.007-0.015",
+    )
+    air_density_kg_m3: float = param(
+        "air density (chosen default, docs/model.md#vehicle)",
+        gt=0,
+        lt=2,
+        within=(0.7, 1.6),
+        unit="kg/m3",
+        why="a hot day 4500 m up (0.7) to -40 degC at sea level (1.5)",
+    )
+    gravity_m_s2: float = param(
+        "gravitational acceleration",
+        gt=9,
+        lt=10.5,
+        within=(9.76, 9.84),
+        unit="m/s2",
+        why="the Earth's surface: 9.78 at the equator (less on a mountain) to 9.83 at the poles",
+    )
+    wheel_inertia_kg_m2: float = param(
+        "rotating inertia of all four wheels and brake discs J_w",
+        ge=0,
+        within=(0.1, 200),
+        unit="kg m2",
+        why="four small car wheels with discs (about 1) to a heavy truck's wheels",
+    )
+    final_drive_ratio: float = param(
+        "final reduction gear ratio N (Table 1)",
+        gt=0,
+        within=(1, 20),
+        unit="",
+        why="car final drives are 2.5-6; a truck axle with hub reduction up to about 15",
+    )
+    final_drive_efficiency: float = param(
+        "final reduction gear efficiency eta_D",
+        gt=0,
+        le=1,
+        within=(0.8, 1),
+        unit="",
+        why="a gear stage loses 1-5 %; 1 is lossless",
+    )
+    cvt_efficiency: float = param(
+        "CVT efficiency eta_T",
+        gt=0,
+        le=1,
+        within=(0.6, 1),
+        unit="",
+        why="a metal V-belt CVT at part load 0.75-0.95, a geared box up to 0.98; 1 is lossless",
+    )
 
 
 def road_load_n(p: VehicleParams, v_mps: float, grade_rad: float) -> float:

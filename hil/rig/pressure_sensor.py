@@ -23,11 +23,39 @@ from hil.rig.device import (
 
 @dataclass(frozen=True)
 class PressureSensorParams:
-    range_min_bar: float = param(default=0.0, doc="pressure at ADC code 0")
-    range_max_bar: float = param(default=250.0, doc="pressure at the ADC's full-scale code")
-    adc_bits: int = param(default=12, doc="ADC resolution", ge=1, le=24)
-    lag_s: float = param(default=0.002, doc="first-order lag of the sensor element (0: none)", ge=0)
-    noise_std_bar: float = param(default=0.05, doc="standard deviation of the Gaussian noise ahead of the ADC", ge=0)
+    range_min_bar: float = param(
+        default=0.0,
+        doc="pressure at ADC code 0",
+        within=(-500, 0),
+        unit="bar",
+        why="0 for a gauge sensor; below 0 for a bipolar (differential) one",
+    )
+    range_max_bar: float = param(
+        default=250.0,
+        doc="pressure at the ADC's full-scale code",
+        within=(1, 500),
+        unit="bar",
+        why="brake pressure transducers are made for 10-500 bar",
+    )
+    adc_bits: int = param(
+        default=12, doc="ADC resolution", ge=1, le=24, within=(8, 24), unit="bit", why="rig ADCs have 8-24 bits"
+    )
+    lag_s: float = param(
+        default=0.002,
+        doc="first-order lag of the sensor element (0: none)",
+        ge=0,
+        within=(0, 0.1),
+        unit="s",
+        why="0: none; a transducer responds in 0.1-5 ms",
+    )
+    noise_std_bar: float = param(
+        default=0.05,
+        doc="standard deviation of the Gaussian noise ahead of the ADC",
+        ge=0,
+        within=(0, 5),
+        unit="bar",
+        why="0: none; 5 bar is 2 % of a 250 bar range, a broken sensor",
+    )
 
     def __post_init__(self) -> None:
         check_fields(self)

@@ -12,10 +12,20 @@ from hil.rig.device import OpenCircuit, RigDevice, Stuck
 @dataclass(frozen=True)
 class PumpDriverParams:
     on_below_bar: float = param(
-        default=100.0, ge=0, doc="pump starts when the accumulator reads below this (paper: 100 bar)"
+        default=100.0,
+        ge=0,
+        within=(1, 300),
+        unit="bar",
+        why="a gauge pressure up to the DBC's AccumulatorPressure range (300 bar)",
+        doc="pump starts when the accumulator reads below this (paper: 100 bar)",
     )
     off_above_bar: float = param(
-        default=120.0, gt=0, doc="pump stops when the accumulator reads above this (paper: 120 bar)"
+        default=120.0,
+        gt=0,
+        within=(1, 300),
+        unit="bar",
+        why="a gauge pressure up to the DBC's AccumulatorPressure range (300 bar)",
+        doc="pump stops when the accumulator reads above this (paper: 120 bar)",
     )
 
     def __post_init__(self) -> None:

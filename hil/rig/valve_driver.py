@@ -13,7 +13,14 @@ from hil.rig.device import RigDevice, clip
 
 @dataclass(frozen=True)
 class ReducingValveDriverParams:
-    max_command_bar: float = param(default=250.0, doc="highest front pressure the driver will command", gt=0)
+    max_command_bar: float = param(
+        default=250.0,
+        doc="highest front pressure the driver will command",
+        gt=0,
+        within=(1, 500),
+        unit="bar",
+        why="brake circuits are built for at most a few hundred bar",
+    )
 
     def __post_init__(self) -> None:
         check_fields(self)

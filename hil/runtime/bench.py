@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from hil.config import BenchConfig, VehicleConfig
@@ -30,6 +30,7 @@ MONITORED = ("BCU_Status",)
 SENDS = ("BENCH_Vehicle", "BENCH_Motor", "BENCH_Battery", "BENCH_Hydraulics", "BENCH_Sensor")
 CYCLE_MESSAGE = "BENCH_Sensor"  # its cycle time is the bench's CAN cycle
 VALVE_SETTLING_LAGS = 3.0  # a first-order lag is within 5 % of its target after 3 time constants
+RECENT_CYCLES = 3  # a BCU's front request follows a sensor reading up to this many cycles old
 
 Peer = Callable[[], object]  # lockstep with the BCU in this process: its cycle, run between write and read
 
@@ -77,6 +78,51 @@ class Integrity:
             pct = 100.0 * deficit_nm / demand_nm
             if pct > self.max_pct:
                 self.max_pct = pct
+
+
+@dataclass
+class Plausibility:
+    """The bench's own check of each BCU command before it is applied (docs/model.md#plausible-commands):
+    E2E proves a frame intact and fresh, not that its sender is right. A command is implausible when it
+    asks for more regen than the motor can give, a front pressure below 0 or above the master cylinder's
+    (what the reducing valve can pass) plus a margin, or keeps the front released while the front demand
+    is more than the motor could ever make up for, for longer than blending needs to follow the pedal.
+    An implausible command is not applied: no regen and pass-through for that cycle, as for an
+    unhealthy BCU, so braking stays with the friction brakes."""
+
+    max_regen_nm: float  # the motor's torque limit (N m at the shaft)
+    max_wheel_per_motor: float  # wheel torque per motor torque at the highest ratio the car can be in
+    front_nm_per_bar: float
+    tolerance_s: float  # what blending may take to follow the pedal (Integrity's tolerance)
+    regen_margin_nm: float = 0.1  # two steps of RegenTorqueRequest's 0.05 N m
+    front_margin_bar: float = 2.0  # sensor noise and a step of its 12-bit range, and the pedal's motion
+    released_bar: float = 0.5  # a front request this low keeps the front axle unbraked
+    count: int = 0  # commands not applied
+    reasons: dict[str, int] = field(default_factory=dict)
+    _released_since: float | None = None
+
+    def check(
+        self, t: float, regen_nm: float, front_bar: float, regulate: bool, master_bar: float, recent_master_bar: float
+    ) -> str | None:
+        """Why the command is implausible now, or None. recent_master_bar: the master cylinder's highest
+        pressure over the last cycles, which the BCU's request may still follow."""
+        why = None
+        if not math.isfinite(regen_nm) or regen_nm > self.max_regen_nm + self.regen_margin_nm or regen_nm < 0.0:
+            why = "regen_beyond_motor"
+        elif regulate and not (-self.front_margin_bar <= front_bar <= recent_master_bar + self.front_margin_bar):
+            why = "front_beyond_master"
+        released = regulate and front_bar <= self.released_bar
+        if released and master_bar * self.front_nm_per_bar > self.max_regen_nm * self.max_wheel_per_motor:
+            if self._released_since is None:
+                self._released_since = t
+            if why is None and t - self._released_since >= self.tolerance_s - 1e-9:
+                why = "front_released_under_demand"
+        else:
+            self._released_since = None
+        if why is not None:
+            self.count += 1
+            self.reasons[why] = self.reasons.get(why, 0) + 1
+        return why
 
 
 @dataclass
@@ -170,6 +216,13 @@ class BenchCore:
         )
         self._conventional_front_bar = 0.0
         self.integrity = Integrity(2 * self.can_period_s + VALVE_SETTLING_LAGS * p.reducing_valve.lag_s)
+        self.plausibility = Plausibility(
+            p.motor.max_torque_nm,
+            p.cvt.ratio_max * self._wheel_per_motor_nm,
+            self._front_nm_per_bar,
+            self.integrity.tolerance_s,
+        )
+        self._recent_master_bar = [0.0] * RECENT_CYCLES
         self.braking_demand_nm = 0.0
         self.braking_deficit_nm = 0.0
         # what the BCU says of itself (BCU_Status): mode 2 is fail-safe
@@ -359,6 +412,13 @@ class BenchCore:
         regulate = cmd is not None and cmd["regulate"]  # what the BCU last asked for
         request = cmd["front_pressure_bar"] if cmd is not None else 0.0
         s = self.state
+        recent = self._recent_master_bar
+        recent[self.cycles % RECENT_CYCLES] = s.master_cylinder_bar
+        if healthy and cmd is not None:
+            why = self.plausibility.check(
+                now_s, cmd["regen_torque_nm"], request, regulate, s.master_cylinder_bar, max(recent)
+            )
+            healthy = why is None  # an implausible command is not applied
         period = self.can_period_s  # the drivers are stepped once per CAN cycle
         vc = self.valve.step(request, regulate, healthy, s.master_cylinder_bar, period)
         # no healthy BCU, no regen: braking stays with the friction brakes

@@ -8,13 +8,16 @@ external BCU already on the bus (a real control unit), which the bench only talk
 
 from __future__ import annotations
 
+import ctypes
 import itertools
 import logging
+import math
 import os
 import signal
 import subprocess
 import sys
 import threading
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -22,11 +25,12 @@ from hil.bcu.node import COMMAND, STATUS, BcuNode
 from hil.bcu.node import INPUTS as BCU_INPUTS
 from hil.bcu.regen import BrakeGeometry
 from hil.config import BenchConfig, VehicleConfig
+from hil.errors import HilError
 from hil.faults import Fault
 from hil.io.can.bus import BusSettings, open_bus
 from hil.io.can.codec import Codec
 from hil.io.can.port import CanPort
-from hil.runtime.bench import INPUTS, MONITORED, Peer
+from hil.runtime.bench import CYCLE_MESSAGE, INPUTS, MONITORED, Peer
 from hil.runtime.faults import Hook
 from hil.runtime.loop import Ticker
 from hil.units import RPM, kw_to_w
@@ -102,6 +106,8 @@ def serve_realtime(node: BcuNode[CanPort], stop: threading.Event) -> None:
     broadcast manager on socketcan), refreshed in place every cycle; a stall skips the missed cycles
     instead of bursting through them."""
     port = node.port
+    if stop.is_set():  # stopped before it started (its bench gone, watch_parent): not one frame out
+        return
     cmd_task = port.start_cyclic(COMMAND, node.command_fields(node.last_command))
     status_task = port.start_cyclic(STATUS, node.status_fields())
     ticker = Ticker(node.period_s, stop=stop)
@@ -136,9 +142,16 @@ def serve_lockstep(node: BcuNode[CanPort], stop: threading.Event, wait_s: float 
 
 
 def bcu_argv(
-    settings: BusSettings, vehicle_ref: str, algorithm: str, timeout_cycles: float, lockstep: bool, blending: str
+    settings: BusSettings,
+    vehicle_ref: str,
+    algorithm: str,
+    timeout_cycles: float,
+    lockstep: bool,
+    blending: str,
+    parent_pid: int | None = None,
 ) -> list[str]:
-    """The command line of `hil-bench bcu` on the bench's bus."""
+    """The command line of `hil-bench bcu` on the bench's bus; with parent_pid (the bench's own pid),
+    the BCU stops when that process is gone (watch_parent)."""
     cmd = [
         sys.executable,
         "-m",
@@ -163,7 +176,97 @@ def bcu_argv(
         cmd += ["--bus-option", f"{k}={v}"]
     if lockstep:
         cmd.append("--lockstep")
+    if parent_pid is not None:
+        cmd += ["--parent-pid", str(parent_pid)]
     return cmd
+
+
+# -- a BCU that outlives its bench -------------------------------------------------------------------
+
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+PARENT_POLL_S = 0.5  # where the kernel cannot signal a parent's death, the BCU looks this often
+
+
+def _pdeathsig(sig: int) -> bool:
+    """Ask the kernel for `sig` when this process's parent dies (Linux); False where that is missing."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return int(libc.prctl(PR_SET_PDEATHSIG, int(sig), 0, 0, 0)) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def watch_parent(parent_pid: int, stop: threading.Event) -> None:
+    """A BCU its bench started stops when the bench is gone, however it went (a SIGKILLed bench cannot
+    halt it, and it would answer the next bench on the channel for ever): stop is set then.
+
+    On Linux the kernel sends SIGTERM (PR_SET_PDEATHSIG), which `hil-bench bcu` takes as a clean stop.
+    It is asked for here, in the BCU, rather than in a preexec_fn of the bench's Popen: that runs
+    between fork and exec in a copy of a process with threads (the record's writer, the output
+    readers), where a lock another thread held stays held. The signal comes when the *thread* that
+    spawned the BCU ends, not the process: that is the session's thread (open_link, and a bcu.restart
+    fault on the loop's thread, which is the session's), and the session halts its BCU before it
+    returns, so only the bench's death ends that thread first. A bench that died before the signal
+    was armed (during the BCU's start-up) shows as a changed parent pid, checked right after. Where
+    prctl is missing, a thread compares the parent pid every PARENT_POLL_S."""
+    log = logging.getLogger("hil.bcu")
+    armed = _pdeathsig(signal.SIGTERM)
+    if os.getppid() != parent_pid:
+        log.warning("BCU: its bench (pid %d) is gone: stopping", parent_pid)
+        stop.set()
+        return
+    if armed:
+        return
+
+    def poll() -> None:
+        while not stop.wait(PARENT_POLL_S):
+            if os.getppid() != parent_pid:  # reparented: the bench has gone
+                log.warning("BCU: its bench (pid %d) is gone: stopping", parent_pid)
+                stop.set()
+
+    threading.Thread(target=poll, name="hil-parent-watch", daemon=True).start()
+
+
+class ChannelTaken(HilError, RuntimeError):
+    """A BCU already answers on the channel a bench is to spawn its own BCU on."""
+
+
+CHANNEL_CHECK_CYCLES = 25  # bench cycles (0.25 s): a BCU descheduled for a while on a busy host still answers
+
+
+def refuse_a_bcu_answering(port: CanPort, settings: BusSettings, cycles: int = CHANNEL_CHECK_CYCLES) -> None:
+    """Before a bench spawns its BCU: raise ChannelTaken, naming the channel, if a BCU already answers
+    there (one a killed bench left, another bench's), whose frames would mix with ours (alive-counter
+    errors, a lockstep answer that is not our BCU's).
+
+    For `cycles` bench cycles the port listens for BCU_BrakeCmd and BCU_Status, which a realtime BCU
+    sends on its own, and sends a BENCH_Sensor probe each cycle, which a lockstep BCU answers. The
+    probe says the master cylinder pressure is not available, so a BCU that takes it goes fail-safe
+    (no regen, pass-through) rather than act on a made-up value. The probes carry alive counters of
+    their own (the bench's start at 0 with its first cycle), stay out of the CAN log, and leave the
+    port's supervision as it was unless a BCU answered. Our spawned BCU opens the bus after the check,
+    so it never sees them. An external BCU is expected on the channel, and an embedded one's virtual
+    bus is private to the process: neither is checked."""
+    before = {n: port.arrivals.get(n, 0) for n in (*INPUTS, *MONITORED)}
+    tap, port.tap = port.tap, None
+    try:
+        ticker = Ticker(port.codec.spec(CYCLE_MESSAGE).cycle_time_s)
+        for k in range(cycles):
+            port.send_fields(CYCLE_MESSAGE, {"master_cylinder_bar": math.nan}, counter=k)
+            ticker.advance()
+            ticker.wait()
+            port.receive(0.0)
+            heard = [n for n, was in before.items() if port.arrivals.get(n, 0) > was]
+            if heard:
+                raise ChannelTaken(
+                    f"a BCU is already answering on {settings.interface} channel {settings.channel} "
+                    f"({', '.join(heard)} frames before this bench started its own; a `hil-bench bcu` a "
+                    "killed bench left running, or another bench's): stop it or use another channel"
+                )
+    finally:
+        port.tap = tap
 
 
 # -- the links ---------------------------------------------------------------------------------------
@@ -209,6 +312,7 @@ def _embedded_thread(r: LinkRequest) -> BcuLink:
 
 RESTART_WAIT_S = 5.0  # a SIGKILLed BCU is reaped within this (on the loop's thread) before its successor starts
 HALT_WAIT_S = 15.0  # a SIGTERMed BCU gets this long to finish before it is killed
+OUTPUT_LINES = 1000  # a spawned BCU's last lines of output kept
 
 
 class SpawnedBcu:
@@ -218,7 +322,9 @@ class SpawnedBcu:
 
     def __init__(self, cmd: list[str], cpu: int | None) -> None:
         self.cmd, self.cpu = cmd, cpu
-        self.output: list[str] = []  # every process's stdout and stderr, in the order read
+        # the processes' stdout and stderr, in the order read: the last lines (a BCU that logs for days
+        # must not fill the bench's memory)
+        self.output: deque[str] = deque(maxlen=OUTPUT_LINES)
         self.procs: list[subprocess.Popen[str]] = []  # every process started, the current one last
         self._readers: list[threading.Thread] = []
         self._lock = threading.Lock()  # the loop's thread injects, the session's halts
@@ -304,7 +410,7 @@ class SpawnedBcu:
                     old.wait(5)
             for reader in self._readers:
                 reader.join(5)
-            for line in self.output[-5:]:
+            for line in list(self.output)[-5:]:
                 log.info("BCU: %s", line.rstrip())
             return proc.returncode
 
@@ -320,7 +426,13 @@ def _signal(proc: subprocess.Popen[str], sig: int) -> None:
 def _spawned(r: LinkRequest) -> BcuLink:
     """`hil-bench bcu` as its own process on the same bus (software in the loop); the bcu faults go to it."""
     cmd = bcu_argv(
-        r.settings, r.vehicle_ref, r.algorithm, r.bench.bcu.timeout_cycles, r.clock == "lockstep", r.blending
+        r.settings,
+        r.vehicle_ref,
+        r.algorithm,
+        r.bench.bcu.timeout_cycles,
+        r.clock == "lockstep",
+        r.blending,
+        os.getpid(),  # it stops when this process is gone (watch_parent)
     )
     bcu = SpawnedBcu(cmd, r.bench.realtime.cpu)
     log.info("spawned BCU, pid %d: %s", bcu.proc.pid, " ".join(cmd))

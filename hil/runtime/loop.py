@@ -5,13 +5,16 @@ from __future__ import annotations
 
 import gc
 import logging
+import math
 import os
 import threading
 import time
 from array import array
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
+
+from hdrh.histogram import HdrHistogram
 
 from hil.config import RealtimeConfig
 from hil.runtime.bench import BenchCore, Peer
@@ -23,33 +26,114 @@ class BcuNoReply(RuntimeError):
     """Lockstep: the BCU did not answer a CAN cycle in time; the run cannot go on deterministically."""
 
 
+# The lateness histogram counts tenths of a microsecond (the report's rounding) up to an hour (a longer
+# stall lands in the top bucket; max stays exact); 3 significant digits: a quantile within 0.1 % (1 us at
+# 1 ms) above 204.8 us, exact to 0.1 us below. Its counts take 232 KiB, however long the run.
+LATENESS_PER_US = 10
+LATENESS_TOP = 3600 * 10**6 * LATENESS_PER_US
+LATENESS_DIGITS = 3
+LATENESS_LOW = 2048  # below 204.8 us the histogram's buckets are one count wide: a plain array is the same
+
+
+class Lateness:
+    """A realtime loop's lateness (wake-up minus deadline, us) in fixed memory, whatever the run's length:
+    exact count, min, max and sum, and an HDR histogram for the quantiles (a daemon kept every step's
+    value before: 8 KB/s, and sorting them at stop doubled it)."""
+
+    __slots__ = ("count", "min_us", "max_us", "sum_us", "_low", "_hist")
+
+    def __init__(self) -> None:
+        self.count = 0
+        self.min_us = math.inf
+        self.max_us = -math.inf
+        self.sum_us = 0.0
+        # the common case counted in place (~0.5 us a step); HdrHistogram.record_value, pure Python, takes
+        # ~2-5 us: only the tail goes there
+        self._low = array("q", bytes(8 * LATENESS_LOW))
+        self._hist = HdrHistogram(1, LATENESS_TOP, LATENESS_DIGITS)
+
+    @classmethod
+    def of(cls, values_us: Iterable[float]) -> Lateness:
+        late = cls()
+        for v in values_us:
+            late.add(v)
+        return late
+
+    def add(self, us: float) -> None:
+        """One step's lateness: the loop's hot path."""
+        self.count += 1
+        self.sum_us += us
+        if us > self.max_us:
+            self.max_us = us
+        if us < self.min_us:
+            self.min_us = us
+        n = int(us * LATENESS_PER_US + 0.5)
+        if 0 <= n < LATENESS_LOW:
+            self._low[n] += 1
+        else:  # a wake-up a stop cut short is early (< 0): the histogram's floor; one past an hour, its top
+            self._hist.record_value(min(max(n, 0), LATENESS_TOP))
+
+    def __len__(self) -> int:
+        return self.count
+
+    def histogram(self) -> HdrHistogram:
+        """Every value in one HDR histogram (a new one: this one's tail plus its low counts)."""
+        h = HdrHistogram(1, LATENESS_TOP, LATENESS_DIGITS)
+        h.add(self._hist)
+        for n, c in enumerate(self._low):
+            if c:
+                h.record_value(n, c)
+        return h
+
+    def quantiles(self, ps: Iterable[float]) -> list[float]:
+        """The p-quantiles (0 < p <= 1) in us, 0.0 with no samples: the k-th smallest value, k = round(p *
+        count) (nearest rank), as the upper edge of its histogram bucket, clamped to the exact min and
+        max; p = 1 is the exact max."""
+        if not self.count:
+            return [0.0 for _ in ps]
+        h = self.histogram()
+
+        def q(p: float) -> float:
+            if p >= 1.0:
+                return self.max_us
+            return min(max(h.get_value_at_percentile(100.0 * p) / LATENESS_PER_US, self.min_us), self.max_us)
+
+        return [q(p) for p in ps]
+
+    def quantile(self, p: float) -> float:
+        return self.quantiles([p])[0]
+
+    @property
+    def mean_us(self) -> float:
+        return self.sum_us / self.count if self.count else 0.0
+
+
 @dataclass
 class Timing:
     clock: str
     steps: int = 0
     cycles: int = 0
     wall_s: float = 0.0
-    lateness_us: array = field(default_factory=lambda: array("d"))  # realtime: wake-up minus deadline
+    lateness_us: Lateness = field(default_factory=Lateness)  # realtime: wake-up minus deadline, per step
     overruns: int = 0  # steps that ended after the next step's deadline
     catchup_steps: int = 0  # steps run back-to-back to make up for lateness
     skipped_steps: int = 0  # missed steps beyond max_catchup_steps: the run's clock slipped by these
 
     def report(self, sim_s: float) -> dict[str, Any]:
-        late = sorted(self.lateness_us)
-
-        def q(p: float) -> float:
-            return round(late[min(len(late) - 1, int(p * (len(late) - 1) + 0.5))], 1) if late else 0.0
-
+        late = self.lateness_us
+        median, p99, p999, top = (round(q, 1) for q in late.quantiles((0.5, 0.99, 0.999, 1.0)))
         return {
             "clock": self.clock,
             "steps": self.steps,
             "can_cycles": self.cycles,
             "wall_s": round(self.wall_s, 3),
             "real_time_factor": round(sim_s / self.wall_s, 2) if self.wall_s > 0 else 0.0,
-            "lateness_median_us": q(0.5),
-            "lateness_p99_us": q(0.99),
-            "lateness_p999_us": q(0.999),
-            "lateness_max_us": q(1.0),
+            "lateness_median_us": median,
+            "lateness_p99_us": p99,
+            "lateness_p999_us": p999,
+            "lateness_max_us": top,
+            "lateness_min_us": round(late.min_us, 1) if late.count else 0.0,
+            "lateness_mean_us": round(late.mean_us, 1),
             "overruns": self.overruns,
             "catchup_steps": self.catchup_steps,
             "skipped_steps": self.skipped_steps,
@@ -241,10 +325,10 @@ def run_realtime(
     per_second = int(round(1.0 / core.dt))
     ticker = Ticker(core.dt / speed, cfg.spin_s, cfg.max_catchup_steps)  # one plant step of wall time
     k = 0
-    late = timing.lateness_us
+    late = timing.lateness_us.add
     while (steps is None or k < steps) and not (stop is not None and stop.is_set()):
         wake, behind = ticker.wait()
-        late.append(behind * 1e6)
+        late(behind * 1e6)
         if k % n == 0:
             core.cycle(wake - ticker.start)
             timing.cycles += 1

@@ -8,7 +8,8 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from hil.config import BenchConfig, ScenarioConfig, VehicleConfig
+from hil.config import BenchConfig, ScenarioConfig, VehicleConfig, check_bench_fits_vehicle
+from hil.criteria import check_criteria
 from hil.data import project_dir
 from hil.errors import ConfigError
 from hil.faults import PROCESS_TARGETS, FaultError, check_faults
@@ -57,6 +58,7 @@ def plan(bench: BenchConfig, scenario: ScenarioConfig | None, scenario_dir: Path
     before a record directory exists."""
     vehicle_path = resolve_vehicle(scenario.vehicle if scenario and scenario.vehicle else bench.vehicle)
     vehicle = load_vehicle(vehicle_path)
+    check_bench_fits_vehicle(bench, vehicle, str(vehicle_path))
     algorithm = scenario.algorithm if scenario and scenario.algorithm else bench.bcu.algorithm
     blending = scenario.blending if scenario and scenario.blending else bench.bcu.blending
     schedule = None
@@ -84,9 +86,12 @@ def plan(bench: BenchConfig, scenario: ScenarioConfig | None, scenario_dir: Path
             assert schedule is not None  # a scenario has a schedule or a trace (ScenarioConfig checks)
             whole = schedule.duration_s
         steps = int(round((scenario.duration_s or whole) * bench.plant_rate_hz))
-    if scenario is not None and scenario.faults:
+    if scenario is not None:
         assert steps is not None
-        _check_faults(bench, scenario, steps / bench.plant_rate_hz)
+        if scenario.faults:
+            _check_faults(bench, scenario, steps / bench.plant_rate_hz)
+        # a whole-schedule run's length is known only now (a replay's --scenario may change it)
+        check_criteria(scenario.criteria, f"scenario {scenario.name}", steps / bench.plant_rate_hz)
     grade = math.atan(scenario.grade_pct / 100.0) if scenario else 0.0
     return RunPlan(vehicle_path, vehicle, algorithm, blending, schedule, trace, soc, grade, steps)
 

@@ -38,7 +38,8 @@ def bench_port(
     codec: Codec,
     tap: Callable | None,
 ) -> Iterator[tuple[CanPort, links.BcuLink, dict[str, Any]]]:
-    """The bench's CAN port with a BCU on the other side; everything is shut down on the way out."""
+    """The bench's CAN port with a BCU on the other side; everything is shut down on the way out. A BCU
+    to be spawned on a channel where one already answers is refused (links.ChannelTaken) before it starts."""
     if bench.bcu.mode == "embedded":
         settings = links.embedded_settings()
     else:
@@ -48,6 +49,8 @@ def bench_port(
     port = links.bench_port(settings, codec, bench.bcu.timeout_cycles, tap)
     link = links.BcuLink("none", lambda: None)
     try:
+        if links.link_kind(bench.bcu.mode, clock) == "spawn":  # ours must be the only BCU on the channel
+            links.refuse_a_bcu_answering(port, settings)
         link = links.open_link(
             links.LinkRequest(settings, vehicle, vehicle_ref, algorithm, blending, clock, bench, codec)
         )
@@ -125,6 +128,15 @@ def run(
             iface,
         ):
             config["bus"] = iface
+            recorder.begin(
+                config,
+                {
+                    "scenario": scenario.name if scenario else None,
+                    "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+                    "verdict": "incomplete",
+                    "failed_checks": ["the run did not finish (the bench crashed or was killed)"],
+                },
+            )
             pedals = p.trace.pedals if p.trace else None
             faults = scenario.faults if scenario else ()
             core = BenchCore(p.vehicle, bench, port, p.schedule, soc, p.grade_rad, pedals, faults, fault_hooks(bcu))
@@ -167,13 +179,20 @@ def run(
             csv = None  # the record is unwritable: finish() reports it, leaving the .partial directory
         summary["dropped_records"] = recorder.dropped
         if scenario is not None and scenario.criteria and csv is not None:
-            signals = read_signal_arrays(csv)
-            if "idle_s" in summary:  # judged on the scenario's rows, not the rest after it
-                signals = scenario_rows(signals, summary["duration_s"], core.dt)
+            if "idle_s" in summary:  # judged on the scenario's rows, not the rest after it (read no further)
+                rows = int(summary["duration_s"] / (core.dt * bench.record.decimation)) + 2
+                signals = scenario_rows(read_signal_arrays(csv, rows), summary["duration_s"], core.dt)
+            else:
+                signals = read_signal_arrays(csv)
             judge(summary, scenario.criteria, signals)
     except BaseException:
         recorder.abandon()
         raise
+    summary["setup_error"] = error is not None and timing.steps == 0
+    if summary["setup_error"]:  # nothing ran (no BCU answered): nothing to publish
+        recorder.abandon()
+        summary["record"] = None
+        return summary
     report = timing.report(summary["duration_s"])
     if idle_timing is not None:
         report["idle"] = idle_timing
@@ -181,5 +200,7 @@ def run(
         summary["record"] = str(recorder.finish(summary, config, report))
     except RecordError as e:  # the run's result still reaches the caller; its record stays in .partial/
         summary["record"], summary["record_error"] = str(recorder.partial), str(e)
-    summary["setup_error"] = error is not None and timing.steps == 0
+        if scenario is not None and scenario.criteria and "criteria" not in summary:
+            summary["verdict"] = "error"  # not judged: neither a pass nor a fail
+            summary["failed_checks"] = [*summary["failed_checks"], "the criteria were not evaluated: " + str(e)]
     return summary

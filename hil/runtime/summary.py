@@ -62,8 +62,15 @@ def summarize(
             checks.append(f"the BCU's commands timed out {counts['timeout']} times (fail-safe: no regen)")
         if e2e:
             checks.append(f"{e2e} BCU frames failed E2E or range checks")
+        if counts["stale"]:
+            checks.append(f"{counts['stale']} BCU frames were stale (their alive counter frozen)")
         if core.bcu_failsafe_s > 0.0:
             checks.append(f"the BCU reported fail-safe for {core.bcu_failsafe_s:.2f} s (BCU_Status)")
+        if core.plausibility.count:
+            checks.append(
+                f"{core.plausibility.count} BCU commands were implausible and not applied "
+                f"({', '.join(f'{k}: {n}' for k, n in sorted(core.plausibility.reasons.items()))})"
+            )
     # the default braking-integrity criterion: braking lost fails the run, whoever caused it, unless the
     # scenario judges the deficit itself (a fault whose expected reaction is a bounded deficit)
     integrity = core.integrity
@@ -103,8 +110,11 @@ def summarize(
         "can_tx": port.frames_tx,
         "can_rx": port.frames_rx,
         "e2e_errors": e2e,
+        "stale_frames": counts["stale"],
         "bcu_timeouts": counts["timeout"],
         "valve_fallbacks": core.valve.fallbacks,
+        "implausible_commands": core.plausibility.count,
+        "implausible_reasons": dict(core.plausibility.reasons),
         "pump_starts": core.pump.starts,
         "braking_deficit_max_pct": core.integrity.max_pct,
         "braking_deficit_s": round(core.integrity.deficit_s, 6),

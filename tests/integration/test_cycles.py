@@ -1,8 +1,8 @@
 """Standard cycles as bench regressions: one scenario of each cycle, with its tracking and energy criteria.
 
 scripts/cycle_table.py runs all twenty (5 cycles x 2 cars x 2 algorithms) for the README table; CI
-runs one per cycle, both cars and both algorithms among them, two at a time (each run is a
-process of its own; these machines have two CPUs).
+runs one per cycle, both cars and both algorithms among them, each a test of its own (and a process of
+its own), so that pytest-xdist spreads them over the CPUs.
 """
 
 from __future__ import annotations
@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -19,40 +18,20 @@ ROOT = Path(__file__).resolve().parents[2]
 SUBSET = ("udds_10kw_I", "hwfet_30kw_I", "us06_10kw_II", "wltc3b_30kw_II", "nedc_10kw_I")
 
 
-@pytest.fixture(scope="module")
-def summaries(tmp_path_factory) -> dict[str, dict]:
-    tmp = tmp_path_factory.mktemp("cycles")
-
-    def run(name: str) -> dict:
-        out = tmp / name
-        r = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "hil.cli",
-                "run",
-                str(ROOT / f"configs/scenarios/cycles/{name}.yaml"),
-                "--config",
-                str(ROOT / "configs/bench/embedded.yaml"),
-                "--out",
-                str(out),
-            ],
-            capture_output=True,
-            text=True,
-            timeout=1800,
-            cwd=ROOT,
-        )
-        assert (out / "summary.json").exists(), r.stdout + r.stderr
-        return json.loads((out / "summary.json").read_text())
-
-    with ThreadPoolExecutor(2) as pool:
-        return dict(zip(SUBSET, pool.map(run, SUBSET)))
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("name", SUBSET)
-def test_cycle_meets_its_criteria(summaries, name):
-    s = summaries[name]
+def test_cycle_meets_its_criteria(name, tmp_path):
+    out = tmp_path / name
+    r = subprocess.run(
+        [sys.executable, "-m", "hil.cli", "run", str(ROOT / f"configs/scenarios/cycles/{name}.yaml")]
+        + ["--config", str(ROOT / "configs/bench/embedded.yaml"), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=1800,
+        cwd=ROOT,
+    )
+    assert (out / "summary.json").exists(), r.stdout + r.stderr
+    s = json.loads((out / "summary.json").read_text())
     assert s["verdict"] == "pass", "\n".join(s["failed_checks"])
     results = {c["name"]: c for c in s["criteria"]}
     assert {"distance", "tracking", "regen_energy", "soc_end"} <= set(results)

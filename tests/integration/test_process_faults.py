@@ -184,15 +184,15 @@ def test_stall_stops_the_process_until_its_end_and_halt_continues_a_stopped_one(
 def test_restart_starts_the_same_command_line_again_with_its_output_kept(caplog):
     bcu = links.SpawnedBcu(STAND_IN, None)
     old = bcu.proc.pid
-    assert _until(lambda: bcu.output == ["up\n"])
+    assert _until(lambda: list(bcu.output) == ["up\n"])
     with caplog.at_level(logging.WARNING, "hil.links"):
         assert bcu.fault(_fault("stall")) is not None  # a stopped process is restarted too
         assert bcu.fault(_fault("restart")) is None
     new = bcu.proc.pid
     assert new != old and bcu.pids == [old, new] and _state(old) == "" and bcu.procs[0].returncode == -9
     assert bcu.proc.args == STAND_IN and _state(new) in ("S", "R")
+    assert _until(lambda: list(bcu.output) == ["up\n", "up\n"])  # a SIGTERM before `echo up` would leave none
     assert bcu.halt() == -15 and _state(new) == ""
-    assert bcu.output == ["up\n", "up\n"]
     assert f"BCU pid {old} killed (SIGKILL), started again as pid {new}" in caplog.text
 
 

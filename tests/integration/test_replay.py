@@ -97,6 +97,27 @@ def test_candump_and_blf_logs_of_the_same_run_replay_identically(original, tmp_p
     assert (from_log / "signals.csv").read_bytes() == (from_blf / "signals.csv").read_bytes()
 
 
+def test_an_mf4_log_replays_as_its_blf_does_with_asammdf_imported_only_for_it(original, tmp_path):
+    """The CLI holds asammdf (and pandas) back until an MF4 file is read (hil.io.mf4()): a bench process
+    never imports it, an MF4 replay does, and reads the frames the BLF holds."""
+    import can
+
+    scenario, config, out = original
+    mf4 = tmp_path / "bus.mf4"
+    writer = can.MF4Writer(str(mf4))
+    for msg in can.BLFReader(str(out / "can.blf")):
+        writer.on_message_received(msg)
+    writer.stop()
+    from_mf4 = replay(tmp_path / "a", mf4, scenario, config)
+    from_blf = replay(tmp_path / "b", out / "can.blf", scenario, config)
+    assert (from_mf4 / "signals.csv").read_bytes() == (from_blf / "signals.csv").read_bytes()
+    probe = (
+        "import sys, hil.runtime.session, hil.bcu.node, can; print(sorted({'asammdf', 'pandas'} & set(sys.modules)))"
+    )
+    r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert r.returncode == 0 and r.stdout.strip() == "[]", r.stdout + r.stderr
+
+
 def test_a_hand_written_pressure_csv_without_a_schedule_coasts_and_brakes(tmp_path):
     """With neither accelerator nor schedule the car stays at rest, and the pressure reaches the
     wheels: 20 bar held for 2 s appears at both axles (the BCU passes it through below V1)."""

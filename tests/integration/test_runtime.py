@@ -246,18 +246,38 @@ def test_bad_input_exits_2_without_a_record(tmp_path):
     assert r.returncode == 2 and "nocan7" in r.stderr
 
 
+def _catches(pid: int, sig: int) -> bool:
+    """The process has a handler for sig (SigCgt in /proc/PID/status, a hex bit mask)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except FileNotFoundError:
+        return False
+    mask = next(line.split()[1] for line in status.splitlines() if line.startswith("SigCgt:"))
+    return bool(int(mask, 16) >> (sig - 1) & 1)
+
+
 @pytest.mark.parametrize("command, code", [(["run", "udds"], 130), (["daemon", "--scenario", "udds"], 0)])
 def test_a_stop_at_any_moment_of_start_up_is_a_clean_stop(tmp_path, command, code):
     """SIGTERM at whatever point start-up has reached (imports, config, record, BCU, first steps): the
-    documented exit code and no traceback, never death by the signal. The points are counted from the end
-    of the bare interpreter's own start-up, measured here: before it no Python code of anyone's runs (it
-    took 20 ms on one day and 106 ms on a loaded one), so no program can catch a signal there."""
-    t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-c", "pass"], check=True)
-    interpreter_s = time.perf_counter() - t0
-    for k, delay in enumerate((0.05, 0.3, 1.0, 2.0)):
-        got, output = stopped(*command, "--out", str(tmp_path / f"r{k}"), after_s=interpreter_s + delay, alive=False)
-        assert got == code and "Traceback" not in output, (delay, output)
+    documented exit code and no traceback, never death by the signal. The points are counted from the
+    moment the program catches SIGTERM (its first act in main, seen in /proc): before it only the
+    interpreter's own start-up runs, where no program can catch a signal."""
+    for k, delay in enumerate((0.0, 0.05, 0.3, 1.0, 2.0)):
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "hil.cli", *command, "--out", str(tmp_path / f"r{k}")]
+            + ["--config", str(BENCH / "embedded.yaml")],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            cwd=ROOT,
+        )
+        end = time.monotonic() + 60.0
+        while not _catches(proc.pid, signal.SIGTERM) and proc.poll() is None and time.monotonic() < end:
+            time.sleep(0.001)
+        time.sleep(delay)
+        proc.send_signal(signal.SIGTERM)
+        output, _ = proc.communicate(timeout=60)
+        assert proc.returncode == code and "Traceback" not in output, (delay, output)
 
 
 def test_a_scenario_name_is_looked_up_under_configs_whatever_the_working_directory_holds(tmp_path):

@@ -46,8 +46,15 @@ def _tail(text: str, lines: int = 400) -> str:
 
 @pytest.mark.slow
 def test_socketcan_tier_passes():
-    pytest_cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", TIER]
-    env = {**os.environ, "HIL_SOCKETCAN_TIER": "1", "VM_ENV": "CI HIL_SOCKETCAN_TIER"}
+    # -n 0: one process in the guest, whose tests share vcan0 (pyproject's -n is for the host's tiers);
+    # -v, unbuffered: a line per test as it ends, so a guest that times out still shows how far it got
+    pytest_cmd = [sys.executable, "-m", "pytest", "-v", "-n", "0", "-p", "no:cacheprovider", TIER]
+    env = {
+        **os.environ,
+        "HIL_SOCKETCAN_TIER": "1",
+        "PYTHONUNBUFFERED": "1",
+        "VM_ENV": "CI HIL_SOCKETCAN_TIER PYTHONUNBUFFERED",
+    }
     if _native_vcan():
         where = "natively"
         run = subprocess.run(pytest_cmd, cwd=ROOT, capture_output=True, text=True, timeout=GUEST_TIMEOUT_S, env=env)

@@ -48,7 +48,7 @@ def open_bus(settings: BusSettings) -> can.BusABC:
     if settings.interface == AUTO:
         try:
             return can.Bus(channel=settings.channel, **kwargs)
-        except (can.CanError, ValueError, OSError, ImportError) as e:
+        except (can.CanError, ValueError, OSError, ImportError, TypeError, OverflowError) as e:
             raise BusError(f"cannot open the bus from python-can's configuration ({where}): {e}") from None
     if settings.interface not in can.interfaces.VALID_INTERFACES:
         raise BusError(
@@ -57,5 +57,7 @@ def open_bus(settings: BusSettings) -> can.BusABC:
         )
     try:
         return can.Bus(channel=settings.channel, interface=settings.interface, ignore_config=True, **kwargs)
-    except (can.CanError, ValueError, OSError, ImportError, TypeError) as e:
-        raise BusError(f"cannot open {where}: {e}") from None
+    except (can.CanError, ValueError, OSError, ImportError, TypeError, OverflowError) as e:
+        # python-can's interfaces raise what their socket calls raise: an option out of range is one
+        options = f" with options {dict(settings.options)}" if settings.options else ""
+        raise BusError(f"cannot open {where}{options}: {e}") from None

@@ -8,17 +8,20 @@ took 10 us a frame, 40 % of a lockstep cycle's CAN work). Tests hold the two equ
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
 
 import cantools
-from cantools.database.can import Message
+from cantools.database.can import Message, Signal
 from fastcrc.crc8 import autosar as crc8_autosar
 
 from hil.data import project_dir
-from hil.errors import DbcError
+from hil.errors import PATH_CHARS, DbcError, excerpt, is_file, one_line
+
+__all__ = ["Codec", "Decoded", "FrameError", "MessageSpec", "UnknownMessage", "load_database", "profile2_crc"]
 
 DEFAULT_DBC = project_dir("dbc") / "hil_bench.dbc"
 COUNTER_MODULO = 16
@@ -27,6 +30,54 @@ COUNTER_MODULO = 16
 def profile2_crc(payload: bytes | bytearray, data_id: int) -> int:
     """E2E profile 2 CRC of a payload (byte 0, the CRC's own place, is not covered)."""
     return crc8_autosar(bytes(payload[1:]) + bytes((data_id,)))
+
+
+class UnknownMessage(DbcError, KeyError):
+    """A message the caller needs is not in the DBC (a KeyError too: callers that look a name up catch that)."""
+
+    def __str__(self) -> str:  # KeyError's own would show the message in quotes, as a key
+        return str(self.args[0])
+
+
+CANTOOLS_MESSAGE_CHARS = 200  # cantools' description of what it refused, which may quote the file
+
+
+def load_database(path: str | os.PathLike[str]) -> cantools.database.can.Database:
+    """A CAN database file through cantools (strict: overlapping signals are an error). Whatever stops
+    cantools is a DbcError naming the file, with the line and an escaped excerpt where it shows them."""
+    where = one_line(path, PATH_CHARS)
+    if not is_file(path):
+        raise DbcError(f"{where}: no such DBC file")
+    try:
+        with open(path, "rb") as f:
+            head = f.read(4096)
+        if b"\0" in head:  # cantools would quote it back, raw bytes and all
+            raise DbcError(f"{where}: not a DBC file: binary (a NUL byte at byte {head.index(0)})")
+        db = cantools.database.load_file(str(path))
+    except OSError as e:
+        raise DbcError(f"{where}: cannot read: {e.strerror}") from None
+    except UnicodeDecodeError as e:  # cantools reads a .dbc as cp1252, anything else as UTF-8
+        raise DbcError(f"{where}: not a DBC file: byte {e.start} is not text ({e.encoding})") from None
+    except cantools.database.UnsupportedDatabaseFormatError as e:
+        raise DbcError(f"{where}: not a DBC file cantools can load: {_why(e)}") from None
+    if not isinstance(db, cantools.database.can.Database):
+        raise DbcError(f"{where}: not a CAN database (a diagnostics file?)")
+    return db
+
+
+def _why(e: cantools.database.UnsupportedDatabaseFormatError) -> str:
+    """What cantools found wrong, in one short line: its parser's line and column and an escaped excerpt
+    of the text there (its own message quotes the rest of the file, raw bytes and all)."""
+    found = [x for x in (e.e_dbc, e.e_arxml, e.e_kcd, e.e_sym, e.e_cdd) if x is not None]
+    if not found:
+        return "unknown format"
+    first = found[0]
+    line, column, text = (getattr(first, a, None) for a in ("line", "column", "text"))
+    if isinstance(line, int) and isinstance(column, int) and isinstance(text, str):
+        lines = text.split("\n")  # as the parser counts lines
+        at = lines[line - 1][column - 1 :] if 0 < line <= len(lines) else ""
+        return f"invalid syntax at line {line}, column {column}: {excerpt(at)}"
+    return one_line(first, CANTOOLS_MESSAGE_CHARS)
 
 
 class FrameError(ValueError):
@@ -52,6 +103,7 @@ class MessageSpec:
     payload: tuple[str, ...]  # the other signals, the ones callers set
     limits: Mapping[str, tuple[float, float]]  # DBC [min|max] of each payload signal
     sna: Mapping[str, float]  # physical value that means "signal not available", per signal
+    dbc: str = ""  # the file it is from, for errors
 
     @property
     def e2e(self) -> bool:
@@ -65,37 +117,83 @@ class Decoded(NamedTuple):
     in_range: bool  # every value available and within its DBC [min|max] (raw codes reach past it)
 
 
-def _spec(message: Message) -> MessageSpec:
+def _integer_attribute(message: Message, name: str, lo: int, hi: int) -> int | None:
+    """A message's (or else the database's) integer attribute, checked to lie in lo..hi."""
+    attrs = message.dbc.attributes if message.dbc is not None else {}
+    if name not in attrs:
+        return None
+    value = attrs[name].value
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not lo <= value <= hi or value != int(value):
+        raise DbcError(f"{message.name}: {name} {excerpt(str(value))} is not a whole number in {lo}..{hi}")
+    return int(value)
+
+
+def _limits(message: Message, s: Signal) -> tuple[float, float]:
+    """A payload signal's DBC [min|max], which encode() clamps to; it must lie within what the signal's
+    bits hold, or a clamped value would still wrap (or overflow cantools). No range: the bits' range."""
+    if s.is_float:
+        lo_hi = (-math.inf, math.inf)
+    else:
+        raw = (-(2 ** (s.length - 1)), 2 ** (s.length - 1) - 1) if s.is_signed else (0, 2**s.length - 1)
+        ends = sorted(r * s.scale + s.offset for r in raw)
+        lo_hi = (ends[0], ends[1])
+    if s.minimum is None and s.maximum is None:
+        return lo_hi
+    lo = s.minimum if s.minimum is not None else lo_hi[0]
+    hi = s.maximum if s.maximum is not None else lo_hi[1]
+    tolerance = abs(s.scale) * 1e-6  # the DBC's decimal range against the binary scale
+    if not (lo_hi[0] - tolerance <= lo <= hi <= lo_hi[1] + tolerance):
+        raise DbcError(
+            f"{message.name}.{s.name}: its range [{lo:g}|{hi:g}] is not within what its {s.length} bits hold "
+            f"({lo_hi[0]:g}..{lo_hi[1]:g})"
+        )
+    return lo, hi
+
+
+def _spec(message: Message, dbc: str) -> MessageSpec:
     names = [s.name for s in message.signals]
     crc, counter = f"{message.name}_CRC", f"{message.name}_Counter"
     e2e = crc in names and counter in names
     if e2e:
         sig_crc, sig_ctr = message.get_signal_by_name(crc), message.get_signal_by_name(counter)
-        # profile 2 layout: CRC is byte 0, the counter the low nibble of byte 1
-        if (sig_crc.start, sig_crc.length, sig_ctr.start, sig_ctr.length) != (0, 8, 8, 4):
-            raise DbcError(f"{message.name}: E2E profile 2 needs {crc} at bits 0-7 and {counter} at 8-11")
-    attrs = message.dbc.attributes if message.dbc is not None else {}
-    base = int(attrs["E2EDataID"].value) if "E2EDataID" in attrs else 0
-    if e2e and "E2EDataID" not in attrs:
+        # profile 2 layout: CRC is byte 0, the counter the low nibble of byte 1, both raw codes
+        layout = (sig_crc.start, sig_crc.length, sig_ctr.start, sig_ctr.length)
+        raw_codes = all(
+            (x.scale, x.offset, x.is_signed, x.is_float, x.byte_order) == (1, 0, False, False, "little_endian")
+            for x in (sig_crc, sig_ctr)
+        )
+        if layout != (0, 8, 8, 4) or not raw_codes:
+            raise DbcError(
+                f"{message.name}: E2E profile 2 needs {crc} at bits 0-7 and {counter} at 8-11, unsigned "
+                "Intel raw codes (scale 1, offset 0)"
+            )
+    data_id = _integer_attribute(message, "E2EDataID", 0, 255)
+    if e2e and data_id is None:
         raise DbcError(f"{message.name}: E2E-protected message without an E2EDataID attribute")
+    base = data_id or 0
     payload = tuple(n for n in names if not (e2e and n in (crc, counter)))
     limits = {}
     sna = {}
     for s in message.signals:
+        # raw = (physical - offset) / scale: a zero or infinite scale has no raw code for a value
+        if not (math.isfinite(s.scale) and s.scale != 0.0 and math.isfinite(s.offset)):
+            raise DbcError(f"{message.name}.{s.name}: scale {s.scale:g} and offset {s.offset:g} map no value")
         if s.name in payload:
-            lo = s.minimum if s.minimum is not None else -math.inf
-            hi = s.maximum if s.maximum is not None else math.inf
-            limits[s.name] = (lo, hi)
+            limits[s.name] = _limits(message, s)
             for raw, label in (s.choices or {}).items():
                 if str(label) == "SNA":
                     sna[s.name] = raw * s.scale + s.offset
-    if message.cycle_time is None:
+    cycle_ms = message.cycle_time
+    if cycle_ms is None:
         raise DbcError(f"{message.name}: no GenMsgCycleTime in the DBC")
+    # cantools gives 0 as None; a negative or a text one would make a period of it (or divide by it)
+    if isinstance(cycle_ms, bool) or not isinstance(cycle_ms, (int, float)) or not 0 < cycle_ms < math.inf:
+        raise DbcError(f"{message.name}: GenMsgCycleTime {excerpt(str(cycle_ms))} is not a time in ms")
     return MessageSpec(
         message.name,
         message.frame_id,
         message.length,
-        message.cycle_time / 1000.0,
+        cycle_ms / 1000.0,
         message,
         crc if e2e else None,
         counter if e2e else None,
@@ -103,6 +201,7 @@ def _spec(message: Message) -> MessageSpec:
         payload,
         limits,
         sna,
+        dbc,
     )
 
 
@@ -111,21 +210,21 @@ class Codec:
 
     def __init__(self, dbc: str | Path = DEFAULT_DBC) -> None:
         self.path = Path(dbc)
-        if not self.path.is_file():
-            raise DbcError(f"{self.path}: no such DBC file")
+        self.db = load_database(self.path)
+        where = one_line(self.path, PATH_CHARS)
         try:
-            self.db = cantools.database.load_file(str(self.path))  # strict: overlapping signals are an error
-        except (cantools.database.Error, UnicodeDecodeError) as e:
-            raise DbcError(f"{self.path}: not a DBC file cantools can load: {e}") from None
-        if not isinstance(self.db, cantools.database.can.Database):
-            raise DbcError(f"{self.path}: not a CAN database (a diagnostics file?)")
-        try:
-            self._by_name = {m.name: _spec(m) for m in self.db.messages}
+            self._by_name = {m.name: _spec(m, where) for m in self.db.messages}
         except DbcError as e:
-            raise DbcError(f"{self.path}: {e}") from None
+            raise DbcError(f"{where}: {e}") from None
         self._by_id = {s.frame_id: s for s in self._by_name.values()}
+        if len(self._by_id) < len(self._by_name):  # frames are told apart by their id alone
+            twice = sorted({s.frame_id for s in self._by_name.values() if self._by_id[s.frame_id] is not s})
+            raise DbcError(f"{where}: two messages with frame id 0x{twice[0]:X}")
         baud = self.db.dbc.attributes.get("Baudrate") if self.db.dbc is not None else None
-        self.bitrate = int(baud.value) if baud is not None else None
+        value = baud.value if baud is not None else None
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int) or not 0 < value <= 10**7):
+            raise DbcError(f"{where}: Baudrate {excerpt(str(value))} is not a bit rate (a whole number of bit/s)")
+        self.bitrate = value
 
     @property
     def specs(self) -> tuple[MessageSpec, ...]:
@@ -135,8 +234,9 @@ class Codec:
         try:
             return self._by_name[name]
         except KeyError:
-            raise KeyError(
-                f"{name!r} is not a message of {self.path.name} (known: {', '.join(self._by_name)})"
+            known = ", ".join(list(self._by_name)[:12]) + (", ..." if len(self._by_name) > 12 else "")
+            raise UnknownMessage(
+                f"{one_line(self.path, PATH_CHARS)}: no message {excerpt(name)} (it has: {known or 'none'})"
             ) from None
 
     def spec_by_id(self, frame_id: int) -> MessageSpec | None:

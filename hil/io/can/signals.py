@@ -145,6 +145,9 @@ class SignalMap:
         return self.maps[name]
 
 
+MAX_SEND_PERIOD = 100_000  # base cycles before a node's send pattern repeats (10 ms cycles: over 16 min)
+
+
 class SendSchedule:
     """Which of a node's messages are due in each of its base cycles, from their GenMsgCycleTime: a
     20 ms message goes out every other 10 ms cycle, in phase with cycle 0. Within a cycle the messages
@@ -158,12 +161,18 @@ class SendSchedule:
             n = s.cycle_time_s / base_period_s
             if abs(n - round(n)) > 1e-9 or round(n) < 1:
                 raise DbcError(
-                    f"{s.name}: its cycle time {s.cycle_time_s * 1e3:g} ms is not a whole number of "
-                    f"the node's {base_period_s * 1e3:g} ms cycle"
+                    f"{s.dbc + ': ' if s.dbc else ''}{s.name}: its cycle time {s.cycle_time_s * 1e3:g} ms is not "
+                    f"a whole number of the node's {base_period_s * 1e3:g} ms cycle"
                 )
             every.append(round(n))
         self.every = tuple(every)
         period = math.lcm(*self.every)
+        if period > MAX_SEND_PERIOD:  # the table below has one entry per base cycle of the period
+            dbc = self.specs[0].dbc + ": " if self.specs and self.specs[0].dbc else ""
+            raise DbcError(
+                f"{dbc}the cycle times of {', '.join(s.name for s in self.specs)} repeat only every {period} "
+                f"cycles of {base_period_s * 1e3:g} ms (at most {MAX_SEND_PERIOD})"
+            )
         self._due = tuple(tuple(s.name for s, n in zip(self.specs, self.every) if k % n == 0) for k in range(period))
 
     def due(self, cycle: int) -> tuple[str, ...]:

@@ -14,7 +14,8 @@ class Fault(enum.Flag):
     NONE = 0
     TIMEOUT = enum.auto()  # no valid frame for timeout_cycles cycle times
     CRC = enum.auto()
-    COUNTER = enum.auto()  # the alive counter froze (repeated > max_repeats times) or jumped too far
+    COUNTER = enum.auto()  # the alive counter jumped too far: frames lost, or another sender
+    STALE = enum.auto()  # the alive counter repeats more than max_repeats times: a frozen sender's frames
     DLC = enum.auto()
     INVALID = enum.auto()  # a signal the frame marks not available, or outside its physical range
 
@@ -83,7 +84,9 @@ class Supervisor:
                 # sender keeps sending it, and only a new counter may count as good again
                 st.repeats += 1
                 if st.repeats > self.max_repeats:
-                    self._fault(st, Fault.COUNTER, f"alive counter frozen at {counter}")
+                    # not corrupt, only old: a stalled sender whose kernel keeps (or, on resume, bursts)
+                    # its last frame; counted per frame as stale, never as an E2E error
+                    self._fault(st, Fault.STALE, f"alive counter frozen at {counter}")
                 return False
             fresh = st.last_ok_s is not None and now_s - st.last_ok_s <= st.timeout_s
             if fresh and delta > self.max_counter_delta:
@@ -134,7 +137,7 @@ class Supervisor:
         return out
 
     def active_faults(self) -> frozenset[str]:
-        """The names of the faults present now ("timeout", "crc", "counter", "dlc", "invalid")."""
+        """The names of the faults present now ("timeout", "crc", "counter", "stale", "dlc", "invalid")."""
         f = self.faults
         return frozenset(_key(k) for k in Fault if k and k in f)
 

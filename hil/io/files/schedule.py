@@ -5,10 +5,12 @@ from __future__ import annotations
 import csv
 import functools
 import importlib.resources
+import math
 import os
 from collections.abc import Callable
 from pathlib import Path
 
+from hil.errors import PATH_CHARS, excerpt, is_file
 from hil.plant.driving_schedule import (
     BUILTIN,
     Schedule,
@@ -17,7 +19,11 @@ from hil.plant.driving_schedule import (
     paper_two_decelerations,
 )
 
-__all__ = ["load_schedule", "read_schedule_csv", "csv_number", "TIME_UNITS", "SPEED_UNITS"]
+__all__ = ["load_schedule", "read_schedule_csv", "csv_number", "MAX_DURATION_S", "TIME_UNITS", "SPEED_UNITS"]
+
+# The longest schedule or trace a file may hold: days of driving, not the 1e9 s of a typo (whose lookup
+# grid would take 150 GB); a run of it in lockstep takes longer still.
+MAX_DURATION_S = 2 * 86400.0
 
 # Accepted header names (after strip + lower-case) and their factor to SI.
 TIME_UNITS: dict[str, float] = {"time_s": 1.0, "time_min": 60.0}
@@ -44,11 +50,20 @@ def load_schedule(name_or_path: str | os.PathLike[str]) -> Schedule:
     if isinstance(name_or_path, str) and name_or_path.strip().lower() in BUILTIN:
         return _load_builtin(name_or_path.strip().lower())
     path = Path(name_or_path)
-    if not path.is_file():
+    if not is_file(path):
         raise ScheduleError(
-            f"unknown schedule {str(name_or_path)!r}: not a builtin ({', '.join(BUILTIN)}) and no such file"
+            f"unknown schedule {excerpt(str(name_or_path), PATH_CHARS)}: not a builtin ({', '.join(BUILTIN)}) "
+            "and no such file"
         )
-    text = path.read_text(encoding="utf-8-sig")
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError as e:
+        line = e.object.count(b"\n", 0, e.start) + 1
+        raise ScheduleError(
+            f"{path}: line {line}: not a text (UTF-8) file: byte {e.start} is 0x{e.object[e.start]:02x}"
+        ) from None
+    except OSError as e:
+        raise ScheduleError(f"{path}: cannot read: {e.strerror}") from None
     return read_schedule_csv(text, where=str(path), name=path.stem, source=f"user file {path}")
 
 
@@ -76,7 +91,15 @@ def read_schedule_csv(text: str, where: str, name: str, source: str) -> Schedule
     speed_mps: list[float] = []
     lines: list[int] = []
     for line, cells in rows[1:]:
-        time_s.append(csv_number(cells, time_col, header[time_col].strip(), where, line) * time_factor)
+        t = csv_number(cells, time_col, header[time_col].strip(), where, line) * time_factor
+        # the lookup grid has a point every 0.05 s from the first sample: a time far out would take it
+        # all the memory there is (1e9 s: 150 GB); schedules end within days, the first sample is t = 0
+        if time_s and math.isfinite(t) and t - time_s[0] > MAX_DURATION_S:  # not finite: validate() says so
+            raise ScheduleError(
+                f"{where}: line {line}: time {t:g} s is {t - time_s[0]:g} s after the first sample's; a "
+                f"schedule lasts at most {MAX_DURATION_S:g} s ({MAX_DURATION_S / 86400:g} days)"
+            )
+        time_s.append(t)
         speed_mps.append(csv_number(cells, speed_col, header[speed_col].strip(), where, line) * speed_factor)
         lines.append(line)
     return Schedule.from_samples(name, time_s, speed_mps, source, where, line_numbers=lines)
@@ -108,11 +131,15 @@ def _pick(
     matches = [i for i, name in enumerate(names) if name in units]
     accepted = ", ".join(units)
     if len(matches) > 1:
-        found = ", ".join(repr(header[i].strip()) for i in matches)
+        found = ", ".join(excerpt(header[i].strip()) for i in matches)
         raise ScheduleError(f"{where}: line {line}: several {quantity} columns ({found}); give exactly one")
     if not matches:
-        candidates = [repr(h.strip()) for h, n in zip(header, names) if n.startswith(quantity)]
-        found = f"found {', '.join(candidates)} (unknown unit)" if candidates else f"found columns {header!r}"
+        candidates = [excerpt(h.strip()) for h, n in zip(header, names) if n.startswith(quantity)][:4]
+        found = (
+            f"found {', '.join(candidates)} (unknown unit)"
+            if candidates
+            else f"found columns {excerpt(','.join(header))}"
+        )
         raise ScheduleError(
             f"{where}: line {line}: no {quantity} column in a known unit; {found}; accepted: {accepted}"
         )
@@ -125,9 +152,9 @@ def csv_number(
     """Cell `col` of a data row as a float (nan/inf parse here and are rejected by validation); raises
     `error` naming the file, the line and the column."""
     if col >= len(cells):
-        raise error(f"{where}: line {line}: missing {column!r} cell ({len(cells)} cells in the row)")
+        raise error(f"{where}: line {line}: missing {excerpt(column)} cell ({len(cells)} cells in the row)")
     cell = cells[col].strip()
     try:
         return float(cell)
     except ValueError:
-        raise error(f"{where}: line {line}: {column!r} cell {cell!r} is not a number") from None
+        raise error(f"{where}: line {line}: {excerpt(column)} cell {excerpt(cell)} is not a number") from None

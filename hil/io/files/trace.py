@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import csv
-import importlib.util
 import math
 import os
 import re
 import struct
+import sys
 import zlib
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
@@ -20,9 +20,10 @@ import numpy as np
 from can.io.blf import BLFParseError
 from cantools.database.can import Message, Signal
 
-from hil.errors import HilError
-from hil.io.can.codec import Codec, FrameError
-from hil.io.files.schedule import csv_number
+from hil.errors import PATH_CHARS, DbcError, HilError, excerpt, is_file, one_line
+from hil.io import mf4
+from hil.io.can.codec import Codec, FrameError, load_database
+from hil.io.files.schedule import MAX_DURATION_S, csv_number
 
 __all__ = [
     "Trace",
@@ -75,6 +76,13 @@ _ACCEPTED: dict[str, Mapping[str, object]] = {
 DBC_PRESSURE_UNITS: dict[str, float] = {"bar": 1.0, "kpa": 0.01}  # a user DBC signal's unit, to bar
 PROJECT_MESSAGE, PROJECT_SIGNAL = "BENCH_Sensor", "MasterCylPressure"
 _EPS_S = 1e-6  # log timestamps near 1.7e9 s carry ~0.2 us of rounding: closer than this is "at" a time
+# a replay holds its trace on the plant's grid as lists of floats (~70 bytes a sample with the arrays
+# they come from): 10 million samples, 2.8 h at 1 kHz, take about a gigabyte
+MAX_REPLAY_SAMPLES = 10_000_000
+# python-can's candump and ASC readers parse a line with split, int() and float(): a line they cannot
+# read raises one of these (the fuzz tier, tests/fuzz, finds the ones a mutated log reaches)
+TEXT_LOG_ERRORS: tuple[type[Exception], ...] = (ValueError, IndexError, KeyError, TypeError, OverflowError)
+BINARY_LOG_ERRORS: tuple[type[Exception], ...] = (*TEXT_LOG_ERRORS, EOFError)
 _CANDUMP_LINE = re.compile(r"^\(\s*\d+(\.\d*)?\)\s+\S+\s+[0-9A-Fa-f]+#")
 _ASC_HEADER = re.compile(r"^(date\s|base\s|//)", re.IGNORECASE)
 
@@ -140,13 +148,16 @@ def load_trace(
     of the project's BENCH_Sensor.MasterCylPressure, or of `signal` ("Message.Signal" or a name unique
     in it) of the DBC file `dbc`."""
     path = Path(path)
-    where = str(path)
+    where = one_line(path, PATH_CHARS)  # the path may come from a scenario file
     if not max_gap_s > 0.0:
         raise ValueError(f"max_gap_s must be > 0, got {max_gap_s!r}")
-    if not path.is_file():
+    if not is_file(path):
         raise TraceError(f"{where}: no such file")
-    if path.stat().st_size == 0:
-        raise TraceError(f"{where}: empty file (no samples)")
+    try:
+        if path.stat().st_size == 0:
+            raise TraceError(f"{where}: empty file (no samples)")
+    except OSError as e:
+        raise TraceError(f"{where}: cannot read: {e.strerror}") from None
     fmt = _format(path, fmt)
     if fmt == "csv":
         if dbc is not None or signal is not None:
@@ -169,7 +180,14 @@ def resample(trace: Trace, dt_s: float, method: str = "zoh") -> Trace:
     if not (math.isfinite(dt_s) and dt_s > 0.0):
         raise ValueError(f"dt_s must be a finite time > 0, got {dt_s!r}")
     t = trace.t_s
-    grid = np.arange(int(math.floor((t[-1] - t[0] + _EPS_S) / dt_s)) + 1) * dt_s + t[0]
+    n = int(math.floor((t[-1] - t[0] + _EPS_S) / dt_s)) + 1
+    if n > MAX_REPLAY_SAMPLES:
+        raise TraceError(
+            f"{trace.source}: {t[-1] - t[0]:g} s in steps of {dt_s:g} s is {n} samples, more than a replay "
+            f"holds ({MAX_REPLAY_SAMPLES}, {MAX_REPLAY_SAMPLES * dt_s / 3600:.3g} h at this step): "
+            "replay a window of it (start_s/end_s, --start/--end)"
+        )
+    grid = np.arange(n) * dt_s + t[0]
     if method == "linear":
 
         def at(y: np.ndarray) -> np.ndarray:
@@ -204,17 +222,20 @@ def _format(path: Path, fmt: str | None) -> str:
             raise TraceError(f"{where}: unknown format {fmt!r} (known: {', '.join(FORMATS)})")
         return fmt
     by_ext = EXTENSIONS.get(path.suffix.lower())
-    with open(path, "rb") as f:
-        by_content = _sniff(f.read(4096))
+    try:
+        with open(path, "rb") as f:
+            by_content = _sniff(f.read(4096))
+    except OSError as e:
+        raise TraceError(f"{where}: cannot read: {e.strerror}") from None
     if by_ext and by_content and by_ext != by_content:
         raise TraceError(
-            f"{where}: the extension {path.suffix!r} means {by_ext} but the content looks like "
+            f"{where}: the extension {excerpt(path.suffix)} means {by_ext} but the content looks like "
             f"{by_content}; pass the format explicitly (fmt / --format)"
         )
     found = by_content or by_ext
     if found is None:
         raise TraceError(
-            f"{where}: unknown format: neither the extension {path.suffix!r} nor the content is one "
+            f"{where}: unknown format: neither the extension {excerpt(path.suffix)} nor the content is one "
             f"of csv (.csv), candump (.log), asc (.asc), blf (.blf), mf4 (.mf4)"
         )
     return found
@@ -248,7 +269,10 @@ def _read_csv(path: Path, where: str) -> _Samples:
     try:
         text = path.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError as e:
-        raise TraceError(f"{where}: not a text file (byte {e.start} is not UTF-8)") from None
+        line = e.object.count(b"\n", 0, e.start) + 1
+        raise TraceError(f"{where}: line {line}: not a text file (byte {e.start} is not UTF-8)") from None
+    except OSError as e:
+        raise TraceError(f"{where}: cannot read: {e.strerror}") from None
     rows = [
         (n, next(csv.reader([line])))
         for n, line in enumerate(text.splitlines(), start=1)
@@ -294,11 +318,11 @@ def _check_names(names: list[str], header: list[str], where: str, line: int) -> 
     """Every column named like a quantity we read must carry an accepted unit; no name twice."""
     for i, name in enumerate(names):
         if names.index(name) != i:
-            raise TraceError(f"{where}: line {line}: column {header[i].strip()!r} appears twice")
+            raise TraceError(f"{where}: line {line}: column {excerpt(header[i].strip())} appears twice")
         for quantity, stems in _STEMS.items():
             if name.startswith(stems) and not any(name in accepted for accepted in _ACCEPTED.values()):
                 raise TraceError(
-                    f"{where}: line {line}: column {header[i].strip()!r} looks like a {quantity} "
+                    f"{where}: line {line}: column {excerpt(header[i].strip())} looks like a {quantity} "
                     f"column but has no unit or an unknown one; accepted: "
                     f"{', '.join(_ACCEPTED[quantity])}"
                 )
@@ -339,17 +363,16 @@ def _decoder(dbc: str | os.PathLike[str] | None, signal: str | None) -> _Decoder
             return codec.decode(spec.frame_id, data).values[PROJECT_SIGNAL]
 
         return _Decoder(f"{PROJECT_MESSAGE}.{PROJECT_SIGNAL}", spec.frame_id, False, decode_project)
+    where = one_line(dbc, PATH_CHARS)
     try:
-        db = cantools.database.load_file(str(dbc))
-    except (OSError, cantools.database.UnsupportedDatabaseFormatError, ValueError) as e:
-        raise TraceError(f"{dbc}: cannot load the DBC: {e}") from None
-    if not isinstance(db, cantools.database.can.Database):
-        raise TraceError(f"{dbc}: not a CAN database (a diagnostics file?)")
-    message, sig = _find_signal(db, str(dbc), signal)
+        db = load_database(dbc)
+    except DbcError as e:  # a replay's errors are TraceErrors; this one names the DBC, not the trace
+        raise TraceError(str(e)) from None
+    message, sig = _find_signal(db, where, signal)
     unit = (sig.unit or "").strip()
     if unit.lower() not in DBC_PRESSURE_UNITS:
-        found = f"unit {unit!r} is not a pressure unit we accept" if unit else "no unit"
-        raise TraceError(f"{dbc}: {message.name}.{sig.name}: {found}; accepted: bar, kPa")
+        found = f"unit {excerpt(unit)} is not a pressure unit we accept" if unit else "no unit"
+        raise TraceError(f"{where}: {message.name}.{sig.name}: {found}; accepted: bar, kPa")
     factor = DBC_PRESSURE_UNITS[unit.lower()]
     sna = [raw * sig.scale + sig.offset for raw, label in (sig.choices or {}).items() if str(label) == "SNA"]
 
@@ -375,10 +398,10 @@ def _find_signal(db: cantools.database.Database, where: str, signal: str) -> tup
     else:
         candidates = [(m, s) for m in db.messages for s in m.signals if s.name == signal]
     if not candidates:
-        raise TraceError(f"{where}: no signal {signal!r} in the DBC (it has {some or 'no signals'})")
+        raise TraceError(f"{where}: no signal {excerpt(signal)} in the DBC (it has {some or 'no signals'})")
     if len(candidates) > 1:
         raise TraceError(
-            f"{where}: signal {signal!r} is in several messages "
+            f"{where}: signal {excerpt(signal)} is in several messages "
             f"({', '.join(m.name for m, _ in candidates)}); give it as Message.Signal"
         )
     return candidates[0]
@@ -423,30 +446,40 @@ def _frames(path: Path, where: str, fmt: str) -> Iterator[tuple[int | None, can.
                     return
                 except UnicodeDecodeError:
                     raise TraceError(f"{where}: line {lines.number + 1}: not UTF-8 text") from None
-                except (ValueError, IndexError):
+                except TEXT_LOG_ERRORS:  # what python-can's parsers raise on a line they cannot read
                     raise TraceError(
-                        f"{where}: line {lines.number}: not a {fmt} frame: {lines.text.strip()[:80]!r}"
+                        f"{where}: line {lines.number}: not a {fmt} frame: {excerpt(lines.text.strip())}"
                     ) from None
                 yield lines.number, msg
-    if fmt == "mf4" and importlib.util.find_spec("asammdf") is None:
+    if fmt == "mf4" and not mf4():  # python-can's MF4 reader, asammdf imported now (hil.io holds it back)
         raise TraceError(
             f"{where}: reading MF4 needs asammdf; install the optional extra: pip install 'hil-bench[mf4]'"
         )
     k = 0
     reader: can.BLFReader | can.MF4Reader | None = None
-    corrupt: tuple[type[BaseException], ...] = (BLFParseError, struct.error, zlib.error, ValueError)
+    # what python-can's BLF reader raises on a cut or corrupt file
+    corrupt: tuple[type[BaseException], ...] = (*BINARY_LOG_ERRORS, BLFParseError, struct.error, zlib.error)
     if fmt == "mf4":
-        from asammdf.blocks.utils import MdfException  # not a file asammdf can read
-
-        corrupt += (MdfException,)
+        # asammdf reads each block with its own code and inflates data with zlib, isal, zstd or lz4: a
+        # corrupt block raises whatever it makes one of them raise (and nothing in the try is ours)
+        corrupt = (Exception,)
+        loop = _mf4_loop(path)
+        if loop:
+            raise TraceError(f"{where}: corrupt MF4: {loop}")
     try:
-        reader = can.BLFReader(str(path)) if fmt == "blf" else can.MF4Reader(str(path))
+        if fmt == "blf":
+            reader = can.BLFReader(str(path))
+        else:
+            with open(path, "rb") as f:  # read into memory: asammdf makes no temporary copy to clean up
+                reader = can.MF4Reader(f)
         for msg in reader:
             yield None, msg
             k += 1
     except corrupt as e:
         # python-can raises these when the cut falls inside an object's or container's header
-        raise TraceError(f"{where}: truncated or corrupt {fmt.upper()} (python-can: {e}); {_last_good(k)}") from None
+        _disarm_half_made_mdf(e)
+        why = one_line(e, 200)
+        raise TraceError(f"{where}: truncated or corrupt {fmt.upper()} (python-can: {why}); {_last_good(k)}") from None
     finally:
         if reader is not None:
             reader.stop()
@@ -454,6 +487,84 @@ def _frames(path: Path, where: str, fmt: str) -> Iterator[tuple[int | None, can.
         problem = _blf_truncation(path)
         if problem:
             raise TraceError(f"{where}: truncated BLF ({problem}); {_last_good(k)}")
+
+
+def _disarm_half_made_mdf(e: BaseException) -> None:
+    """asammdf's MDF4 that failed in its __init__ still runs __del__, whose close() reads attributes
+    __init__ never set and prints that traceback at exit; marked closed, close() returns at once."""
+    mdf_v4 = sys.modules.get("asammdf.blocks.mdf_v4")
+    if mdf_v4 is None:  # not an MF4 that failed
+        return
+    tb = e.__traceback__
+    while tb is not None:
+        obj = tb.tb_frame.f_locals.get("self")
+        if isinstance(obj, mdf_v4.MDF4):
+            obj._closed = True
+        tb = tb.tb_next
+
+
+# MF4 blocks whose first link is the next block of their list (ASAM MDF 4: dg_dg_next, cg_cg_next, ...)
+_MF4_LISTS = (b"##DG", b"##CG", b"##CN", b"##DL", b"##AT", b"##EV", b"##CH", b"##SR")
+_MF4_FIRST_DG = 88  # hd_dg_first: the header block (at byte 64, after the identification) has it first
+
+
+def _mf4_loop(path: Path) -> str | None:
+    """A list of an MF4 that leads back into itself, which asammdf would follow forever: the data
+    groups, their channel groups and channels as asammdf first counts them (following each list's
+    next link at +24 and the first child at +32, whatever is at the address), then every list of
+    well-formed blocks reachable from the header."""
+    data = path.read_bytes()
+
+    def link(pos: int, offset: int) -> int:
+        at = pos + offset
+        return struct.unpack_from("<Q", data, at)[0] if at + 8 <= len(data) else 0
+
+    def walk(first: int, kind: str) -> tuple[list[int], str | None]:
+        out: dict[int, None] = {}  # in list order
+        pos = first
+        while 0 < pos < len(data):  # past the end: asammdf reports an invalid address
+            if pos in out:
+                return list(out), f"the list of {kind} blocks through byte {pos} leads back into itself"
+            out[pos] = None
+            pos = link(pos, 24)
+        return list(out), None
+
+    groups, problem = walk(link(0, _MF4_FIRST_DG), "data group")
+    for dg in groups:
+        if problem:
+            break
+        channel_groups, problem = walk(link(dg, 32), "channel group")
+        for cg in channel_groups:
+            if problem:
+                break
+            _, problem = walk(link(cg, 32), "channel")
+    if problem:
+        return problem
+    successor: dict[int, int] = {}
+    seen: set[int] = set()
+    todo = [64]  # the header block
+    while todo:
+        pos = todo.pop()
+        if pos in seen or pos + 24 > len(data) or data[pos : pos + 2] != b"##":
+            continue  # a link out of the file or to no block: asammdf's own checks report it
+        seen.add(pos)
+        count = min(struct.unpack_from("<Q", data, pos + 16)[0], (len(data) - pos - 24) // 8)
+        links = struct.unpack_from(f"<{count}Q", data, pos + 24)
+        if data[pos : pos + 4] in _MF4_LISTS and links and links[0]:
+            successor[pos] = links[0]
+        todo += [x for x in links if 0 < x < len(data)]
+    done: set[int] = set()
+    for start in successor:
+        walked: set[int] = set()
+        pos = start
+        while pos in successor and pos not in done:
+            if pos in walked:
+                kind = data[pos + 2 : pos + 4].decode("ascii", "replace")
+                return f"the list of {kind} blocks through byte {pos} leads back into itself"
+            walked.add(pos)
+            pos = successor[pos]
+        done |= walked
+    return None
 
 
 def _last_good(count: int) -> str:
@@ -501,7 +612,8 @@ def _read_log(path: Path, where: str, fmt: str, decoder: _Decoder) -> _Samples:
         try:
             value = decoder.decode(bytes(msg.data))
         except (FrameError, ValueError, cantools.database.DecodeError) as e:
-            raise TraceError(f"{where}: {_frame_label(k, line)}: {decoder.name} frame cannot be used: {e}") from None
+            why = one_line(e, 200)
+            raise TraceError(f"{where}: {_frame_label(k, line)}: {decoder.name} frame cannot be used: {why}") from None
         if value is None:
             continue
         if math.isnan(value):
@@ -566,6 +678,13 @@ def _validate(s: _Samples, where: str, max_gap_s: float) -> None:
         raise TraceError(
             f"{where}: {s.label(i)}: {step[i - 1]:.6g} s after the previous sample "
             f"({s.label(i - 1)}), longer than the largest gap allowed ({max_gap_s:g} s)"
+        )
+    late = np.flatnonzero(s.t - s.t[0] > MAX_DURATION_S)
+    if late.size:  # with a large max_gap_s: a trace of days on the plant's grid would not fit in memory
+        i = int(late[0])
+        raise TraceError(
+            f"{where}: {s.label(i)}: {s.t[i] - s.t[0]:.6g} s after the first sample; a trace lasts at most "
+            f"{MAX_DURATION_S:g} s ({MAX_DURATION_S / 86400:g} days)"
         )
 
 

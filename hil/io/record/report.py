@@ -3,15 +3,18 @@
 from __future__ import annotations
 
 import json
+import math
+import re
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeGuard
 
 import numpy as np
 import yaml
 
-from hil.errors import HilError
+from hil.errors import HilError, excerpt, one_line
 from hil.io.record.writer import CONFIG_YAML, SIGNALS_CSV, SUMMARY_JSON, read_signal_arrays
 
 if TYPE_CHECKING:
@@ -55,7 +58,7 @@ class Run:
 
     @property
     def scenario(self) -> str:
-        return self.summary.get("scenario") or "idle"  # a daemon run without a scenario
+        return str(self.summary.get("scenario") or "idle")  # a daemon run without a scenario
 
     @property
     def vehicle(self) -> str:
@@ -104,18 +107,50 @@ def load_run(run_dir: Path) -> Run:
     for name in (SIGNALS_CSV, SUMMARY_JSON, CONFIG_YAML):
         if not (run_dir / name).is_file():
             raise ReportError(f"{run_dir}: {name} missing (not a complete run record)")
-    try:
-        summary = json.loads((run_dir / SUMMARY_JSON).read_text(encoding="utf-8"))
-        config = yaml.safe_load((run_dir / CONFIG_YAML).read_text(encoding="utf-8")) or {}
-        signals = read_signal_arrays(run_dir / SIGNALS_CSV)
-    except (ValueError, yaml.YAMLError) as e:  # JSONDecodeError is a ValueError, so is a bad float
-        raise ReportError(f"{run_dir}: unreadable record: {e}") from None
+    summary = _read(run_dir / SUMMARY_JSON, lambda text: json.loads(text))
+    config = _read(run_dir / CONFIG_YAML, lambda text: yaml.safe_load(text)) or {}
+    signals = _read(run_dir / SIGNALS_CSV, lambda _: read_signal_arrays(run_dir / SIGNALS_CSV))
+    # what the report reads of them, checked here: a hand-edited record is a user's file like any other
+    if not isinstance(summary, dict):
+        raise ReportError(f"{run_dir / SUMMARY_JSON}: expected a JSON object, got {_kind(summary)}")
+    if not isinstance(config, dict):
+        raise ReportError(f"{run_dir / CONFIG_YAML}: expected a mapping, got {_kind(config)}")
+    if not isinstance(config.get("scenario") or {}, dict):
+        raise ReportError(f"{run_dir / CONFIG_YAML}: scenario: expected a mapping, got {_kind(config['scenario'])}")
+    for key in ("scenario", "verdict", "clock"):
+        if isinstance(summary.get(key), (dict, list)):
+            raise ReportError(f"{run_dir / SUMMARY_JSON}: {key}: expected a string, got {_kind(summary[key])}")
+    for key in ("criteria", "failed_checks", "faults"):
+        if summary.get(key) is not None and not isinstance(summary[key], list):
+            raise ReportError(f"{run_dir / SUMMARY_JSON}: {key}: expected a list, got {_kind(summary[key])}")
     missing = [c for c in NEEDED if c not in signals]
     if missing:
         raise ReportError(f"{run_dir / SIGNALS_CSV}: column(s) {', '.join(missing)} missing")
     if len(signals["t_s"]) < 2:
         raise ReportError(f"{run_dir / SIGNALS_CSV}: fewer than two samples")
+    if not np.all(np.isfinite(signals["t_s"])):  # a plot's time axis needs finite limits
+        row = int(np.flatnonzero(~np.isfinite(signals["t_s"]))[0]) + 2  # the header is line 1
+        raise ReportError(f"{run_dir / SIGNALS_CSV}: line {row}: t_s is {signals['t_s'][row - 2]}")
     return Run(run_dir, summary, config, signals)
+
+
+def _kind(value: object) -> str:
+    return "a list" if isinstance(value, list) else f"{type(value).__name__} {excerpt(repr(value))}"
+
+
+def _read(path: Path, parse: Any) -> Any:
+    """One file of a record, parsed; whatever is wrong with it is a ReportError naming it."""
+    try:
+        text = path.read_text(encoding="utf-8")
+        return parse(text)
+    except OSError as e:
+        raise ReportError(f"{path}: cannot read: {e.strerror}") from None
+    except RecursionError:
+        raise ReportError(f"{path}: unreadable record: nested too deeply") from None
+    # a JSON or float error is a ValueError; yaml's constructors raise the others on a bad tag; numpy an
+    # IndexError for a header longer than its rows
+    except (ValueError, TypeError, KeyError, AttributeError, IndexError, yaml.YAMLError) as e:
+        raise ReportError(f"{path}: unreadable record: {one_line(e, 160)}") from None
 
 
 def check_comparable(runs: Sequence[Run]) -> None:
@@ -137,7 +172,14 @@ def check_comparable(runs: Sequence[Run]) -> None:
 
 
 def _is_number(x: Any) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool)
+    """A number a float holds (JSON has integers of any size: 1e400 written out would overflow)."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        return False
+    return isinstance(x, float) or abs(x) <= sys.float_info.max
+
+
+def _is_finite(x: Any) -> TypeGuard[float]:  # an int too: what the arithmetic below needs of it
+    return _is_number(x) and math.isfinite(x)
 
 
 def _fmt(x: Any, digits: int) -> str:
@@ -147,7 +189,7 @@ def _fmt(x: Any, digits: int) -> str:
 def regen_share_pct(summary: dict[str, Any]) -> float | None:
     """Regenerated energy (into the battery) as a share of all braking energy at the wheels."""
     braking, regen = summary.get("braking_energy_wh"), summary.get("regen_energy_wh")
-    if not isinstance(braking, (int, float)) or not isinstance(regen, (int, float)) or braking <= 0:
+    if not _is_finite(braking) or not _is_finite(regen) or braking <= 0:
         return None
     return 100.0 * regen / braking
 
@@ -168,13 +210,13 @@ def fault_spans(runs: Sequence[Run]) -> list[FaultSpan]:
     spans = []
     for run, run_label in zip(runs, run_labels(runs)):
         for f in run.faults:
-            if not _is_number(f.get("start_s")):
+            if not _is_finite(f.get("start_s")):
                 continue  # never started: nothing to shade
             name = str(f.get("name") or "fault")
             label = name if same else f"{name} ({run_label})"
             colour = colours.setdefault(label, FAULT_COLOURS[len(colours) % len(FAULT_COLOURS)])
-            end = f["end_s"] if _is_number(f.get("end_s")) else run.signals["t_s"][-1]  # still active at the end
-            detected = float(f["detected_s"]) if _is_number(f.get("detected_s")) else None
+            end = f["end_s"] if _is_finite(f.get("end_s")) else run.signals["t_s"][-1]  # still active at the end
+            detected = float(f["detected_s"]) if _is_finite(f.get("detected_s")) else None
             spans.append(FaultSpan(label, colour, float(f["start_s"]), float(end), detected))
     return spans
 
@@ -184,6 +226,12 @@ def _shade_faults(ax: Axes, spans: Sequence[FaultSpan]) -> None:
         ax.axvspan(sp.start_s, sp.end_s, color=sp.colour, alpha=FAULT_ALPHA, lw=0, zorder=0, gid=FAULT_SPAN_GID)
         if sp.detected_s is not None:
             ax.axvline(sp.detected_s, color=sp.colour, lw=0.8, zorder=1, gid=FAULT_DETECTED_GID)
+
+
+def _plain(text: str) -> str:
+    """Text from a record or the command line as matplotlib shows it: as written ("$...$" would be
+    parsed as mathtext, and malformed mathtext fails the whole figure)."""
+    return one_line(text).replace("$", r"\$")
 
 
 def build_figure(runs: Sequence[Run], title: str) -> Figure:
@@ -244,16 +292,22 @@ def build_figure(runs: Sequence[Run], title: str) -> Figure:
     axes[1].axhline(0.0, color="black", lw=0.6)
     axes[-1].set_xlabel("time [s]")
     axes[-1].set_xlim(min(0.0, *(r.signals["t_s"][0] for r in runs)), max(r.signals["t_s"][-1] for r in runs))
-    fig.suptitle(title, fontsize=12)
+    fig.suptitle(_plain(title), fontsize=12)
     handles: list[Line2D | Patch] = [
-        Line2D([], [], color=c, lw=2, label=lab) for lab, c in zip(run_labels(runs), colours)
+        Line2D([], [], color=c, lw=2, label=_plain(lab)) for lab, c in zip(run_labels(runs), colours)
     ]
     shades = {sp.label: sp.colour for sp in spans}  # each fault once, however many windows it has
-    handles += [Patch(color=c, alpha=FAULT_ALPHA, lw=0, label=f"fault: {lab}") for lab, c in shades.items()]
+    handles += [Patch(color=c, alpha=FAULT_ALPHA, lw=0, label=_plain(f"fault: {lab}")) for lab, c in shades.items()]
     if any(sp.detected_s is not None for sp in spans):
         handles.append(Line2D([], [], color="grey", lw=0.8, label="fault detected"))
     fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 2), fontsize=9, frameon=False)
     return fig
+
+
+def _file_name(name: str) -> str:
+    """A scenario's name as a file name: the summary's is text a record holds (a "/" or ".." in it must
+    not write the figure elsewhere)."""
+    return re.sub(r"[^\w.-]+", "_", name)[:100].lstrip(".") or "run"
 
 
 def _figure(runs: Sequence[Run], path: Path, title: str) -> None:
@@ -279,15 +333,17 @@ def _checks_md(run: Run) -> list[str]:
     if not criteria and not failed:
         return []
     out = ["", f"## {run.path.name}: checks", ""]
-    for c in criteria or []:
-        verdict = {True: "PASS", False: "FAIL", None: "N/A"}.get(c.get("passed"), "N/A")  # None: not evaluated
+    criteria = [c for c in criteria or [] if isinstance(c, dict)]  # load_run checked it is a list
+    for c in criteria:
+        passed = c.get("passed")
+        verdict = "PASS" if passed is True else "FAIL" if passed is False else "N/A"  # None: not evaluated
         value = c.get("value")
-        value = f"{value:.4g} {c.get('unit') or ''}".rstrip() if isinstance(value, (int, float)) else "n/a"
+        value = f"{value:.4g} {c.get('unit') or ''}".rstrip() if _is_number(value) else "n/a"
         text = c.get("message") or f"value {value}, bound {c.get('bound', 'n/a')}"
         out.append(f"- {verdict} {c.get('name', '?')}: {text}")
     # failed checks are more than the criteria (BCU timeouts, E2E errors); a failed criterion is one too
-    listed = {c.get("message") for c in criteria or []}
-    out += [f"- FAIL {msg}" for msg in failed or [] if msg not in listed]
+    listed = {str(c.get("message")) for c in criteria}
+    out += [f"- FAIL {msg}" for msg in map(str, failed or []) if msg not in listed]
     return out
 
 
@@ -343,7 +399,7 @@ def write_report(run_dirs: Sequence[Path], out_dir: Path, title: str | None = No
     check_comparable(runs)
     title = title or f"hil-bench: {runs[0].scenario} ({len(runs)} run{'s' if len(runs) > 1 else ''})"
     out_dir = Path(out_dir)
-    fig_path = out_dir / f"fig_{runs[0].scenario}.png"
+    fig_path = out_dir / f"fig_{_file_name(runs[0].scenario)}.png"
     md_path = out_dir / "report.md"
     try:
         out_dir.mkdir(parents=True, exist_ok=True)

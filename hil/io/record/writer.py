@@ -163,6 +163,15 @@ class RunRecorder:
             raise RecordError(f"{self.partial}: writing the record failed: {self._error}")
         return self.partial / SIGNALS_CSV
 
+    def begin(self, config: dict[str, Any], summary: dict[str, Any]) -> None:
+        """The run starts: its configuration and a summary that says it has not finished, so a record
+        left by a crash or a SIGKILL says what ran and that it did not end; finish() replaces both."""
+        try:
+            (self.partial / CONFIG_YAML).write_text(yaml.safe_dump(config, sort_keys=False), encoding="utf-8")
+            (self.partial / SUMMARY_JSON).write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+        except OSError as e:
+            raise RecordError(f"{self.partial}: writing the record failed: {e.strerror}") from None
+
     def finish(self, summary: dict[str, Any], config: dict[str, Any], timing: dict[str, Any]) -> Path:
         """Flush everything queued, write summary, config and timing, and publish the directory."""
         summary = {**summary, "dropped_records": self.dropped}
@@ -195,12 +204,13 @@ class RunRecorder:
         return self._can_name
 
 
-def read_signal_arrays(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
-    """signals.csv as numpy columns (numpy's C parser: a full UDDS record in well under a second)."""
+def read_signal_arrays(path: str | os.PathLike[str], max_rows: int | None = None) -> dict[str, np.ndarray]:
+    """signals.csv as numpy columns (numpy's C parser: a full UDDS record in well under a second); its first
+    max_rows rows only, if given (a long-running daemon's record past its scenario is not read)."""
     with open(path, encoding="utf-8") as f, warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # a record with no rows yet is no warning, just empty
         header = f.readline().strip().split(",")
-        data = np.loadtxt(f, delimiter=",", ndmin=2)
+        data = np.loadtxt(f, delimiter=",", ndmin=2, max_rows=max_rows)
     if data.size == 0:
         return {name: np.empty(0) for name in header}
     return {name: data[:, k] for k, name in enumerate(header)}

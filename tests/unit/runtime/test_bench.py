@@ -31,7 +31,9 @@ RES_SENSOR_BAR = 0.01
 RES_REGEN_NM = 0.05
 RES_FRONT_REQUEST_BAR = 0.1
 
-REGEN_NM, FRONT_BAR = 37.25, 12.3  # what the scripted BCU asks for
+# what the scripted BCU asks for: plausible for the 10 kW car at rest (its motor gives up to 50 N m; with
+# the master cylinder at 0 bar a front request is plausible up to the bench's 2 bar margin)
+REGEN_NM, FRONT_BAR = 37.25, 1.3
 
 
 @pytest.fixture
@@ -210,10 +212,10 @@ def test_cycle_takes_the_answer_once_supervision_has_recovered(make_core, bcu):
     assert u.front_pressure_command_bar == pytest.approx(FRONT_BAR, abs=RES_FRONT_REQUEST_BAR)
 
     # a new command is applied from the cycle it answers
-    bcu.regen_nm, bcu.pressure_bar = 80.0, 4.5
+    bcu.regen_nm, bcu.pressure_bar = 48.0, 0.5
     assert core.cycle(now(core), reply_timeout_s=2.0, peer=bcu.answer)
-    assert core.inputs.regen_torque_request_nm == pytest.approx(80.0, abs=RES_REGEN_NM)
-    assert core.inputs.front_pressure_command_bar == pytest.approx(4.5, abs=RES_FRONT_REQUEST_BAR)
+    assert core.inputs.regen_torque_request_nm == pytest.approx(48.0, abs=RES_REGEN_NM)
+    assert core.inputs.front_pressure_command_bar == pytest.approx(0.5, abs=RES_FRONT_REQUEST_BAR)
 
 
 @pytest.mark.parametrize("offset", [1, 15], ids=["ahead", "stale"])
@@ -226,7 +228,7 @@ def test_cycle_rejects_an_answer_to_another_cycle(make_core, bcu, offset):
     before = core.inputs
     assert before.regen_torque_request_nm == pytest.approx(REGEN_NM, abs=RES_REGEN_NM)
 
-    bcu.echo_offset, bcu.regen_nm, bcu.regulate = offset, 150.0, False
+    bcu.echo_offset, bcu.regen_nm, bcu.regulate = offset, 48.0, False
     timeout = 0.05
     t0 = time.monotonic()
     assert core.cycle(now(core), reply_timeout_s=timeout, peer=bcu.answer) is False
@@ -235,7 +237,7 @@ def test_cycle_rejects_an_answer_to_another_cycle(make_core, bcu, offset):
 
     bcu.echo_offset = 0  # the right counter again: taken at once
     assert core.cycle(now(core), reply_timeout_s=2.0, peer=bcu.answer)
-    assert core.inputs.regen_torque_request_nm == pytest.approx(150.0, abs=RES_REGEN_NM)
+    assert core.inputs.regen_torque_request_nm == pytest.approx(48.0, abs=RES_REGEN_NM)
     assert core.inputs.front_valve_active is False
 
 
@@ -408,3 +410,68 @@ def test_record_row_has_every_column_in_order(make_core):
     assert col["soc_pct"] == core.state.soc * 100.0
     assert col["bcu_healthy"] == 0.0  # no BCU ever answered
     assert all(isinstance(x, float) for x in row)
+
+
+# -- plausibility of the BCU's commands -----------------------------------------------------------------
+
+
+def _braked(make_core, bcu, master_bar: float, cycles: int) -> tuple[BenchCore, list[tuple[float, bool]]]:
+    """The driver holds the master cylinder at master_bar; `cycles` CAN cycles of the scripted BCU's
+    command; per cycle the regen and valve state the bench applied."""
+    core = make_core(pedals=Pedals(pressure=True, brake=[master_bar]))
+    applied = []
+    for _ in range(cycles):
+        for _ in range(core.steps_per_cycle):
+            core.step()
+        assert core.cycle(now(core), reply_timeout_s=2.0, peer=bcu.answer)
+        applied.append((core.inputs.regen_torque_request_nm, core.inputs.front_valve_active))
+    return core, applied
+
+
+def test_a_regen_request_beyond_the_motor_is_not_applied(make_core, bcu, car10):
+    """The 10 kW car's motor gives 50 N m: a BCU asking 60 gets neither regen nor regulation (pass-through),
+    every cycle it asks, and each is counted; 50 N m is applied."""
+    assert car10.plant.motor.max_torque_nm == 50.0
+    bcu.regen_nm, bcu.pressure_bar = 60.0, 6.0
+    core, applied = _braked(make_core, bcu, 8.0, 5)
+    assert applied[1:] == [(0.0, False)] * 4  # from the second frame on (the first is supervision's start-up)
+    assert core.plausibility.reasons == {"regen_beyond_motor": 4} and core.plausibility.count == 4
+    assert core.inputs.front_pressure_command_bar == core.state.master_cylinder_bar == 8.0  # the driver's
+    bcu.regen_nm = 50.0
+    core, applied = _braked(make_core, bcu, 8.0, 5)
+    assert applied[-1] == (pytest.approx(50.0, abs=RES_REGEN_NM), True) and core.plausibility.count == 0
+
+
+@pytest.mark.parametrize("front_bar, plausible", [(10.0, True), (10.3, False), (25.0, False)])
+def test_a_front_request_beyond_what_the_master_cylinder_gives_is_not_applied(make_core, bcu, front_bar, plausible):
+    """The reducing valve can only lower the master cylinder's pressure: at 8 bar a request up to 8 + 2 bar
+    (the margin for the sensor and the pedal's motion in a cycle) is taken, 10.3 bar or more not (a negative
+    request the DBC cannot carry: FrontPressureRequest is unsigned)."""
+    bcu.regen_nm, bcu.pressure_bar = 5.0, front_bar
+    core, applied = _braked(make_core, bcu, 8.0, 4)
+    if plausible:
+        assert applied[-1] == (pytest.approx(5.0, abs=RES_REGEN_NM), True) and core.plausibility.count == 0
+    else:
+        assert applied[1:] == [(0.0, False)] * 3 and core.plausibility.reasons == {"front_beyond_master": 3}
+
+
+def test_a_front_held_released_under_a_demand_no_motor_can_make_up_is_not_applied(make_core, bcu):
+    """Regulating the front to 0 bar while the driver asks for more front braking than the motor could
+    give at any ratio: taken while blending may still be following the pedal (Integrity's tolerance,
+    80 ms), then refused every cycle, so the front gets the master cylinder's pressure."""
+    probe = make_core()
+    pl = probe.plausibility
+    most_regen_nm = pl.max_regen_nm * pl.max_wheel_per_motor  # at the wheels
+    master_bar = 1.5 * most_regen_nm / pl.front_nm_per_bar
+    bcu.regen_nm, bcu.pressure_bar = 50.0, 0.0
+    core, applied = _braked(make_core, bcu, master_bar, 20)
+    tolerance_cycles = round(pl.tolerance_s / core.can_period_s)
+    assert tolerance_cycles == 8
+    # cycle 1 is supervision's start-up; the released front is first seen at cycle 2 (t = 20 ms)
+    assert all(active for _, active in applied[1 : 1 + tolerance_cycles])
+    assert applied[1 + tolerance_cycles :] == [(0.0, False)] * (19 - tolerance_cycles)
+    assert core.plausibility.reasons == {"front_released_under_demand": 19 - tolerance_cycles}
+    assert core.state.front_bar > 0.9 * master_bar  # the front is braking again
+    # below that demand a released front is the blending's business (the motor may be covering it)
+    core, applied = _braked(make_core, bcu, 0.9 * most_regen_nm / pl.front_nm_per_bar, 20)
+    assert core.plausibility.count == 0 and all(active for _, active in applied[1:])

@@ -7,8 +7,8 @@ from __future__ import annotations
 import math
 import threading
 import time
-from array import array
 
+import numpy as np
 import pytest
 
 from hil.io.files.schedule import load_schedule
@@ -249,33 +249,60 @@ def test_stop_from_a_timer_ends_an_endless_realtime_run(rig, bench_cfg):
 
 def test_report_quantiles_of_a_known_lateness():
     values = [float(k) for k in range(1001)]  # 0..1000 us
-    shuffled = values[500:] + values[:500][::-1]  # report() sorts
+    shuffled = values[500:] + values[:500][::-1]  # the order is not kept: a histogram
     timing = loop.Timing(
         "realtime",
         steps=1001,
         cycles=101,
         wall_s=2.0,
-        lateness_us=array("d", shuffled),
+        lateness_us=loop.Lateness.of(shuffled),
         overruns=3,
         catchup_steps=2,
         skipped_steps=7,
     )
     r = timing.report(4.0)
-    # nearest rank on 1001 values: index round(p * 1000)
+    # nearest rank on 1001 values: the 501st, 991st and 1000th smallest, as the upper edge of their
+    # histogram bucket (0.4 us wide at 500 us, 0.8 us at 990 us: within 0.1 %); the max is exact
     assert (r["lateness_median_us"], r["lateness_p99_us"], r["lateness_p999_us"], r["lateness_max_us"]) == (
-        500.0,
-        990.0,
-        999.0,
+        500.3,
+        990.3,
+        999.1,
         1000.0,
     )
+    assert (r["lateness_min_us"], r["lateness_mean_us"]) == (0.0, 500.0)  # exact counters
     assert r["real_time_factor"] == 2.0  # 4 s simulated in 2 s
     assert (r["steps"], r["can_cycles"], r["overruns"], r["catchup_steps"], r["skipped_steps"]) == (1001, 101, 3, 2, 7)
 
 
 def test_report_rounds_to_a_tenth_and_handles_no_samples():
-    r = loop.Timing("realtime", wall_s=1.0, lateness_us=array("d", [12.34, 3.06, 7.26])).report(1.0)
+    r = loop.Timing("realtime", wall_s=1.0, lateness_us=loop.Lateness.of([12.34, 3.06, 7.26])).report(1.0)
     assert (r["lateness_median_us"], r["lateness_max_us"]) == (7.3, 12.3)  # sorted 3.06, 7.26, 12.34
-    assert r["lateness_p99_us"] == 12.3  # index round(0.99 * 2) = 2
+    assert r["lateness_p99_us"] == 12.3  # the round(0.99 * 3) = 3rd smallest
     empty = loop.Timing("lockstep").report(2.0)
     assert empty["lateness_median_us"] == empty["lateness_max_us"] == 0.0
     assert empty["real_time_factor"] == 0.0  # no wall time measured: no factor, no division by zero
+
+
+def test_lateness_quantiles_follow_the_exact_ones_within_the_histograms_precision():
+    """200 000 lateness values of a heavy-tailed spread (log-normal around 20 us, tail into tens of ms):
+    each quantile within 0.1 % (+0.05 us of rounding to tenths) of the exact nearest rank, the counters
+    exact, and the memory the same as for one value."""
+    rng = np.random.default_rng(7)
+    values = rng.lognormal(math.log(20.0), 1.5, 200_000)
+    late = loop.Lateness.of(values.tolist())
+    ranked = np.sort(values)
+    for p in (0.5, 0.9, 0.99, 0.999, 0.9999):
+        exact = ranked[max(1, round(p * len(ranked))) - 1]
+        assert exact - 0.05 <= late.quantile(p) <= exact * 1.001 + 0.05, p
+    assert late.quantile(1.0) == late.max_us == ranked[-1] and late.min_us == ranked[0]
+    assert len(late) == late.count == 200_000 and late.mean_us == pytest.approx(values.mean(), rel=1e-12)
+    assert late._hist.counts_len == loop.Lateness()._hist.counts_len  # fixed size, however many steps
+
+
+def test_lateness_outside_the_histograms_range_keeps_exact_extremes():
+    """An early wake-up (a stop cuts the spin short: negative) and a stall longer than the histogram's top
+    are counted at its floor and top; min and max stay exact and bound every quantile."""
+    late = loop.Lateness.of([-3.0, 5.0, 2.0 * loop.LATENESS_TOP / loop.LATENESS_PER_US])
+    assert (late.min_us, late.max_us) == (-3.0, 2.0 * loop.LATENESS_TOP / loop.LATENESS_PER_US)
+    assert late.quantile(1 / 3) == 0.0 and late.quantile(0.5) == 5.0
+    assert late.quantile(0.99) <= late.max_us

@@ -64,7 +64,7 @@ def test_a_replayed_trace_sets_the_duration(tmp_path):
     scenario, where = load_scenario_ref("paper_10kw")
     from hil.config import ReplayConfig
 
-    p = plan(BENCH, dataclasses.replace(scenario, driver=ReplayConfig(str(trace))), where)
+    p = plan(BENCH, dataclasses.replace(scenario, driver=ReplayConfig(str(trace)), criteria=()), where)
     assert p.trace is not None and p.steps == 1500  # first sample to one sample period after the last
 
 

@@ -137,7 +137,7 @@ def test_without_a_fault_the_wire_carries_exactly_what_the_codec_encodes(rigs):
     assert r.rx.arrivals == dict.fromkeys(BENCH_OUT, 20)
     assert r.rx.last_arrival["BENCH_Sensor"] == CODEC.encode("BENCH_Sensor", VALUES["BENCH_Sensor"], 19)
     assert r.rx.supervisor.healthy and r.rx.e2e_errors == 0 and r.rx.frames_rx == 80
-    assert r.counts() == {"timeout": 0, "crc": 0, "counter": 0, "dlc": 0, "invalid": 0, "episodes": 0}
+    assert r.counts() == {"timeout": 0, "crc": 0, "counter": 0, "stale": 0, "dlc": 0, "invalid": 0, "episodes": 0}
 
 
 def test_an_active_fault_on_another_message_leaves_this_one_as_the_codec_encodes_it(rigs):
@@ -218,11 +218,11 @@ def test_tx_corrupt_crc_is_caught_by_the_crc_check_only(rigs):
     wire = r.wire()
     assert [w[0] ^ g[0] for w, g in zip(wire, good)] == [0xFF] * 6 and [w[1:] for w in wire] == [g[1:] for g in good]
     assert r.rx.arrivals["BENCH_Sensor"] == 9 and r.rx.e2e_errors == 6 and r.rx.latest["BENCH_Sensor"].counter == 2
-    assert r.counts() == {"timeout": 0, "crc": 6, "counter": 0, "dlc": 0, "invalid": 0, "episodes": 1}
+    assert r.counts() == {"timeout": 0, "crc": 6, "counter": 0, "stale": 0, "dlc": 0, "invalid": 0, "episodes": 1}
     assert r.tx.faults.hits == {"tx:BENCH_Sensor:corrupt_crc": 6}
 
 
-def test_tx_freeze_counter_is_caught_by_the_counter_check_only(rigs):
+def test_tx_freeze_counter_is_caught_as_stale_frames_only(rigs):
     r = rigs()
     r.warm("BENCH_Sensor")  # counters 0, 1, 2
     r.tx.faults.start(FrameFault("BENCH_Sensor", "freeze_counter"))
@@ -231,10 +231,10 @@ def test_tx_freeze_counter_is_caught_by_the_counter_check_only(rigs):
     wire = r.wire()
     assert wire == encoded("BENCH_Sensor", [3] * 8)  # a good CRC for the frozen counter
     assert [raw_counter(w) for w in wire] == [3] * 8
-    # the first frozen frame is new (3 after 2), the next 7 repeat it: more than max_repeats = 4 is a fault,
+    # the first frozen frame is new (3 after 2), the next 7 repeat it: more than max_repeats = 4 is a stale-frame fault,
     # counted on the 5th, 6th and 7th repeat
     assert r.rx.e2e_errors == 0 and r.rx.arrivals["BENCH_Sensor"] == 11
-    assert r.counts() == {"timeout": 0, "crc": 0, "counter": 3, "dlc": 0, "invalid": 0, "episodes": 1}
+    assert r.counts() == {"timeout": 0, "crc": 0, "counter": 0, "stale": 3, "dlc": 0, "invalid": 0, "episodes": 1}
     assert r.tx.faults.hits["tx:BENCH_Sensor:freeze_counter"] == 8
 
 
@@ -261,7 +261,7 @@ def test_tx_wrong_dlc_is_caught_by_the_length_check_only(rigs, name, length):
             assert w == g[:length]
         assert w[:2] == g[:2]  # CRC and counter bytes still there
     assert r.rx.e2e_errors == 4 and r.rx.arrivals[name] == 7
-    assert r.counts() == {"timeout": 0, "crc": 0, "counter": 0, "dlc": 4, "invalid": 0, "episodes": 1}
+    assert r.counts() == {"timeout": 0, "crc": 0, "counter": 0, "stale": 0, "dlc": 4, "invalid": 0, "episodes": 1}
 
 
 def test_wrong_length():
@@ -283,7 +283,7 @@ def test_tx_sna_is_caught_by_the_range_check_only(rigs):
     s.tx.faults.start(FrameFault("BENCH_Sensor", "sna", signal="MasterCylPressure"))
     s.send("BENCH_Sensor", 3)
     assert s.rx.e2e_errors == 0 and s.rx.latest["BENCH_Sensor"].values["MasterCylPressure"] == 8.0
-    assert s.counts() == {"timeout": 0, "crc": 0, "counter": 0, "dlc": 0, "invalid": 3, "episodes": 1}
+    assert s.counts() == {"timeout": 0, "crc": 0, "counter": 0, "stale": 0, "dlc": 0, "invalid": 3, "episodes": 1}
 
 
 @pytest.mark.parametrize(
@@ -313,7 +313,7 @@ def test_tx_out_of_range_is_caught_by_the_range_check_only(rigs, name, signal, r
         d = CODEC.decode(spec.frame_id, w)  # the CRC was recomputed: it decodes
         assert d.values[signal] == pytest.approx(physical) and d.in_range is False and d.counter == k
     assert r.rx.e2e_errors == 0 and r.rx.latest[name].counter == 2  # the last good frame stays
-    assert r.counts() == {"timeout": 0, "crc": 0, "counter": 0, "dlc": 0, "invalid": 3, "episodes": 1}
+    assert r.counts() == {"timeout": 0, "crc": 0, "counter": 0, "stale": 0, "dlc": 0, "invalid": 3, "episodes": 1}
 
 
 def test_tx_repeat_sends_the_previous_frame_again(rigs):
@@ -350,7 +350,7 @@ def test_tx_repeat_every_frame_sends_the_first_one_forever(rigs):
     assert wire == [CODEC.encode("BENCH_Sensor", {"MasterCylPressure": 20.0}, 2)] * 8
     assert r.tx.faults.hits["tx:BENCH_Sensor:repeat"] == 7
     # 7 repeats after a new frame: the 5th, 6th and 7th exceed max_repeats = 4
-    assert r.counts() == {"timeout": 0, "crc": 0, "counter": 3, "dlc": 0, "invalid": 0, "episodes": 1}
+    assert r.counts() == {"timeout": 0, "crc": 0, "counter": 0, "stale": 3, "dlc": 0, "invalid": 0, "episodes": 1}
 
 
 # -- rx faults ------------------------------------------------------------------------------------------

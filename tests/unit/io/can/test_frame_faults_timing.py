@@ -23,7 +23,7 @@ CYCLE_S = 0.01  # BENCH_Sensor's and BENCH_Vehicle's DBC cycle time
 SENSOR = "BENCH_Sensor"
 VEHICLE = "BENCH_Vehicle"
 VEHICLE_VALUES = {"ClutchLocked": 1, "VehicleSpeed": 50.0, "MotorSpeed": 2864.75, "CvtRatio": 1.0}
-QUIET = {"timeout": 0, "crc": 0, "counter": 0, "dlc": 0, "invalid": 0, "episodes": 0}
+QUIET = {"timeout": 0, "crc": 0, "counter": 0, "stale": 0, "dlc": 0, "invalid": 0, "episodes": 0}
 
 
 def sensor(i: int) -> dict[str, float]:

@@ -61,7 +61,7 @@ def test_isolated_counter_repeats_are_tolerated_a_frozen_counter_is_not():
     assert s.frame_ok(6 * CYCLE, "BENCH_Sensor", 5) is True
     for k in range(3):  # counter 5 three more times: the sender's application froze
         s.frame_ok((7 + k) * CYCLE, "BENCH_Sensor", 5)
-    assert s.faults == Fault.COUNTER and s.counts()["counter"] == 1
+    assert s.faults == Fault.STALE and s.counts()["stale"] == 1 and s.counts()["counter"] == 0
     feed(s, 10, 2, counter0=6)
     assert s.healthy
 
@@ -107,6 +107,8 @@ def test_a_frozen_counter_stays_faulted_however_long_it_goes_on():
     s = sup()
     feed(s, 0, 5)  # healthy, last counter 4
     used = feed(s, 5, 200, counter0=4, step=0)  # the sender's application hangs for 2 s
-    assert not any(used) and not s.healthy and s.faults & Fault.COUNTER
+    assert not any(used) and not s.healthy and s.faults & Fault.STALE
     assert s.counts()["episodes"] == 1
+    # every frame beyond the tolerated repeats is one stale frame, none a counter (E2E) error
+    assert s.counts()["stale"] == 200 - s.max_repeats and s.counts()["counter"] == 0
     assert feed(s, 205, 2, counter0=5) == [True, True] and s.healthy  # it comes back: two new counters
