@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from hil.bcu.regen import RegenParams
+from hil.errors import shown
 from hil.params import ConfigError, from_mapping, param, require
 from hil.plant.driver import DriverParams
 from hil.plant.master_cylinder import static_pressure_bar
@@ -76,9 +77,9 @@ class BcuConfig:
     )
 
     def __post_init__(self) -> None:
-        require(self.algorithm in ("I", "II"), "algorithm", f"must be I or II, got {self.algorithm!r}")
-        require(self.blending in BLENDINGS, "blending", f"must be closed or open, got {self.blending!r}")
-        require(self.mode in BCU_MODES, "mode", f"must be one of {', '.join(BCU_MODES)}, got {self.mode!r}")
+        require(self.algorithm in ("I", "II"), "algorithm", f"must be I or II, got {shown(self.algorithm)}")
+        require(self.blending in BLENDINGS, "blending", f"must be closed or open, got {shown(self.blending)}")
+        require(self.mode in BCU_MODES, "mode", f"must be one of {', '.join(BCU_MODES)}, got {shown(self.mode)}")
 
 
 @dataclass(frozen=True)
@@ -187,7 +188,7 @@ class RecordConfig:
     )
 
     def __post_init__(self) -> None:
-        require(self.can_log in ("blf", "log"), "can_log", f"must be blf or log, got {self.can_log!r}")
+        require(self.can_log in ("blf", "log"), "can_log", f"must be blf or log, got {shown(self.can_log)}")
 
 
 @dataclass(frozen=True)
@@ -212,7 +213,7 @@ class BenchConfig:
     record: RecordConfig = param("the run record")
 
     def __post_init__(self) -> None:
-        require(self.clock in CLOCKS, "clock", f"must be realtime or lockstep, got {self.clock!r}")
+        require(self.clock in CLOCKS, "clock", f"must be realtime or lockstep, got {shown(self.clock)}")
         require(
             self.realtime.spin_s < 1.0 / self.plant_rate_hz,
             "realtime.spin_s",
@@ -291,9 +292,9 @@ class ReplayConfig:
         require(
             self.format in (None, *TRACE_FORMATS),
             "format",
-            f"must be one of {', '.join(TRACE_FORMATS)} or null, got {self.format!r}",
+            f"must be one of {', '.join(TRACE_FORMATS)} or null, got {shown(self.format)}",
         )
-        require(self.resample in ("zoh", "linear"), "resample", f"must be zoh or linear, got {self.resample!r}")
+        require(self.resample in ("zoh", "linear"), "resample", f"must be zoh or linear, got {shown(self.resample)}")
         require(
             self.start_s is None or self.end_s is None or self.start_s < self.end_s, "end_s", "must be after start_s"
         )
@@ -369,8 +370,10 @@ class ScenarioConfig:
     )
 
     def __post_init__(self) -> None:
-        require(self.algorithm in (None, "I", "II"), "algorithm", f"must be I, II or null, got {self.algorithm!r}")
-        require(self.blending in (None, *BLENDINGS), "blending", f"must be closed, open or null, got {self.blending!r}")
+        require(self.algorithm in (None, "I", "II"), "algorithm", f"must be I, II or null, got {shown(self.algorithm)}")
+        require(
+            self.blending in (None, *BLENDINGS), "blending", f"must be closed, open or null, got {shown(self.blending)}"
+        )
         require(
             self.schedule is not None or self.driver is not None,
             "schedule",

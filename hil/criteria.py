@@ -11,6 +11,7 @@ from typing import Any, NamedTuple, NoReturn
 
 import numpy as np
 
+from hil.errors import one_line, shown
 from hil.params import ConfigError
 
 STATS: dict[str, Callable[[np.ndarray], float]] = {
@@ -264,7 +265,7 @@ def parse_criteria(
 def _parse_one(raw: object, at: str, signals: set[str], summary_keys: set[str], duration_s: float | None) -> Criterion:
     name = raw.get("name") if isinstance(raw, dict) else None
     if isinstance(name, str) and name:
-        at = f"{at} ({name})"
+        at = f"{at} ({one_line(name, 60)})"  # a name from a file: no escape sequence reaches the terminal
 
     def fail(message: str) -> NoReturn:
         raise CriteriaError(f"{at}: {message}")
@@ -278,9 +279,13 @@ def _parse_one(raw: object, at: str, signals: set[str], summary_keys: set[str], 
     def number(key: str, v: object) -> float:
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             fail(f"{key}: expected a number, got {_kind(v)}")
-        if not math.isfinite(float(v)):
-            fail(f"{key}: must be finite, got {v!r}")
-        return float(v)
+        try:
+            x = float(v)
+        except OverflowError:  # an integer beyond any float: 10**400
+            fail(f"{key}: {shown(v)} is too large to be a physical value")
+        if not math.isfinite(x):
+            fail(f"{key}: must be finite, got {shown(v)}")
+        return x
 
     def known_signal(key: str, v: object) -> str:
         if not isinstance(v, str):

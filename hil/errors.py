@@ -6,6 +6,7 @@ Anything else that escapes is a bug in hil-bench and ends with a traceback (exit
 from __future__ import annotations
 
 import os
+import reprlib
 
 EXCERPT_CHARS = 60  # of a file's content in a message: enough to recognise the line, never a screenful
 
@@ -66,6 +67,26 @@ def one_line(message: object, limit: int | None = None) -> str:
         limit = None
     out = "".join(ch if ch.isprintable() else _escape(ch) if ch not in "'\\" else ch for ch in text)
     return out if limit is None else out + "..."
+
+
+def _short_repr() -> reprlib.Repr:
+    r = reprlib.Repr()
+    r.maxstring = r.maxother = EXCERPT_CHARS
+    r.maxlist = r.maxtuple = r.maxdict = r.maxset = 6
+    r.maxlevel = 3
+    return r
+
+
+_REPR = _short_repr()
+
+
+def shown(value: object) -> str:
+    """A value read from a file as a message may show it (instead of {value!r}): a string as excerpt()
+    shows it, anything else as a repr bounded in length and depth however large the value (YAML
+    aliases can make a small file's value enormous)."""
+    if isinstance(value, (str, bytes, bytearray)):
+        return excerpt(value)
+    return one_line(_REPR.repr(value), 2 * EXCERPT_CHARS)
 
 
 PATH_CHARS = 240  # a path from a file, in a message: longer ones are not a real file's anyway

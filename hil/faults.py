@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
 from hil.criteria import Condition
-from hil.errors import ConfigError
+from hil.errors import ConfigError, excerpt, shown
 
 
 class FaultError(ConfigError):
@@ -255,15 +255,18 @@ def _overlap(f: Fault, g: Fault) -> bool:
 def _number(at: str, key: str, value: object, p: Param) -> float | int | str:
     if p.kind is str:
         if not isinstance(value, str) or not value:
-            raise FaultError(f"{at}: {key}: expected a name, got {value!r}")
+            raise FaultError(f"{at}: {key}: expected a name, got {shown(value)}")
         return value
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise FaultError(f"{at}: {key}: expected a number{f' in {p.unit}' if p.unit else ''}, got {value!r}")
-    if p.kind is int and not float(value).is_integer():
-        raise FaultError(f"{at}: {key}: expected a whole number, got {value!r}")
-    x = float(value)
+        raise FaultError(f"{at}: {key}: expected a number{f' in {p.unit}' if p.unit else ''}, got {shown(value)}")
+    try:
+        x = float(value)
+    except OverflowError:  # an integer beyond any float: 10**400
+        raise FaultError(f"{at}: {key}: {shown(value)} is too large to be a physical value") from None
+    if p.kind is int and not x.is_integer():
+        raise FaultError(f"{at}: {key}: expected a whole number, got {shown(value)}")
     if not math.isfinite(x):
-        raise FaultError(f"{at}: {key}: must be finite, got {value!r}")
+        raise FaultError(f"{at}: {key}: must be finite, got {shown(value)}")
     if (p.lo is not None and x < p.lo) or (p.hi is not None and x > p.hi):
         raise FaultError(f"{at}: {key}: must be within {p.lo:g}..{p.hi:g}{' ' + p.unit if p.unit else ''}, got {x:g}")
     if p.nonzero and x == 0.0:
@@ -365,7 +368,7 @@ def fault_from_spec(text: str) -> dict[str, Any]:
     raises FaultError naming the option for text that does not follow FAULT_GRAMMAR."""
     m = _SPEC.match(text.strip())
     if m is None:
-        raise FaultError(f"--fault {text!r}: expected {FAULT_GRAMMAR}, e.g. pressure_sensor.open_circuit@30+2")
+        raise FaultError(f"--fault {excerpt(text)}: expected {FAULT_GRAMMAR}, e.g. pressure_sensor.open_circuit@30+2")
     out: dict[str, Any] = {"target": m["target"], "kind": m["kind"]}
     for pair in filter(None, (m["params"] or "").split(",")):
         key, sep, value = pair.partition("=")

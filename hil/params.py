@@ -8,7 +8,7 @@ import types
 import typing
 from typing import Any, TypeVar
 
-from hil.errors import ConfigError
+from hil.errors import ConfigError, shown
 
 __all__ = [
     "ConfigError",
@@ -121,13 +121,13 @@ def _type_name(value: object) -> str:
 
 def _number(value: object, key: str, meta: typing.Mapping[str, Any]) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParamError(key, f"expected a number, got {_type_name(value)} {value!r}")
+        raise ParamError(key, f"expected a number, got {_type_name(value)} {shown(value)}")
     try:
         x = float(value)
     except OverflowError:
         raise ParamError(key, f"is too large to be a physical value: {value!r}") from None
     if not math.isfinite(x):
-        raise ParamError(key, f"must be finite, got {value!r}")
+        raise ParamError(key, f"must be finite, got {shown(value)}")
     for bound, fails, word in (
         ("gt", lambda b: x <= b, ">"),
         ("ge", lambda b: x < b, ">="),
@@ -163,15 +163,15 @@ def _convert(value: object, hint: Any, key: str, meta: typing.Mapping[str, Any],
         return _number(value, key, meta)
     if hint is bool:
         if not isinstance(value, bool):
-            raise ParamError(key, f"expected true or false, got {_type_name(value)} {value!r}")
+            raise ParamError(key, f"expected true or false, got {_type_name(value)} {shown(value)}")
         return value
     if hint is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ParamError(key, f"expected an integer, got {_type_name(value)} {value!r}")
+            raise ParamError(key, f"expected an integer, got {_type_name(value)} {shown(value)}")
         return int(_number(value, key, meta))
     if hint is str:
         if not isinstance(value, str):
-            raise ParamError(key, f"expected a string, got {_type_name(value)} {value!r}")
+            raise ParamError(key, f"expected a string, got {_type_name(value)} {shown(value)}")
         return value
     if origin in (typing.Union, types.UnionType) and type(None) in typing.get_args(hint):
         if value is None:

@@ -8,7 +8,7 @@ import sys
 
 from hil.cli.commands import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_OK, STOP, STOPPABLE
 from hil.cli.parser import build_parser
-from hil.errors import HilError
+from hil.errors import HilError, one_line
 
 __all__ = ["build_parser", "main"]
 
@@ -38,7 +38,7 @@ def _main(args: argparse.Namespace) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit's flush
         return EXIT_OK
     except HilError as e:  # a user-caused error: one line; anything else is a bug, with its traceback
-        print(f"hil-bench: {e}", file=sys.stderr)
+        print(f"hil-bench: {one_line(e)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("hil-bench: interrupted", file=sys.stderr)

@@ -8,7 +8,11 @@ import threading
 from pathlib import Path
 
 from hil.data import project_dir
-from hil.errors import ConfigError, UsageError  # the rest is imported where used: signals are handled from the start
+from hil.errors import (
+    ConfigError,
+    UsageError,
+    one_line,
+)  # the rest is imported where used: signals are handled from the start
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 FUEL_DENSITY_G_PER_L = 745.0  # petrol, for l/100 km
@@ -174,10 +178,10 @@ def _run_and_report(
     print(f"run record: {summary['record'] or 'none (nothing ran)'}")
     _print_summary(summary)
     if summary.get("record_error"):
-        print(f"hil-bench: {summary['record_error']}", file=sys.stderr)
+        print(f"hil-bench: {one_line(summary['record_error'])}", file=sys.stderr)
         return EXIT_BAD_INPUT
     if summary["setup_error"]:
-        print(f"hil-bench: {summary['failed_checks'][0]}", file=sys.stderr)
+        print(f"hil-bench: {one_line(summary['failed_checks'][0])}", file=sys.stderr)
         return EXIT_BAD_INPUT
     if summary.get("interrupted"):
         print(
@@ -381,7 +385,7 @@ def report(args: argparse.Namespace) -> int:
     try:
         written = write_report([Path(d) for d in args.runs], Path(args.out), args.title)
     except ReportError as e:
-        print(f"hil-bench report: {e}", file=sys.stderr)
+        print(f"hil-bench report: {one_line(e)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     for path in written:
         print(path)
@@ -415,7 +419,7 @@ def bcu(args: argparse.Namespace) -> int:
     try:
         node = links.bcu_node(settings, codec, cfg, algorithm, timeout_cycles, blending)
     except BusError as e:
-        print(f"hil-bench bcu: {e}", file=sys.stderr)
+        print(f"hil-bench bcu: {one_line(e)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     port = node.port
     log = logging.getLogger("hil.bcu")

@@ -26,10 +26,10 @@ def scenario_path(ref: str | os.PathLike[str]) -> Path:
     """A scenario file: a path, or a name under configs/scenarios/ with or without .yaml (udds,
     cycles/us06_30kw_I, paper.yaml). A name that is neither stays as given, for its load to name."""
     path = Path(ref)
-    if path.is_file():
+    if os.path.isfile(path):  # not Path.is_file(): a name too long for the system raises there
         return path
     named = SCENARIO_DIR / (path if path.suffix in (".yaml", ".yml") else path.with_name(path.name + ".yaml"))
-    return named if named.is_file() else path
+    return named if os.path.isfile(named) else path
 
 
 def load_scenario_ref(ref: str | os.PathLike[str]) -> tuple[ScenarioConfig, Path]:

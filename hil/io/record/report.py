@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import sys
 from collections.abc import Sequence
@@ -14,7 +15,7 @@ from typing import TYPE_CHECKING, Any, TypeGuard
 import numpy as np
 import yaml
 
-from hil.errors import HilError, excerpt, one_line
+from hil.errors import PATH_CHARS, HilError, excerpt, is_file, one_line
 from hil.io.record.writer import CONFIG_YAML, SIGNALS_CSV, SUMMARY_JSON, read_signal_arrays
 
 if TYPE_CHECKING:
@@ -100,12 +101,13 @@ def load_run(run_dir: Path) -> Run:
     run_dir = Path(run_dir)
     if run_dir.name.endswith(".partial"):
         raise ReportError(f"{run_dir}: an incomplete record (the run is still going or crashed)")
-    if not run_dir.is_dir():
+    # os.path's tests, not Path's: those raise for a name the system refuses (too long, say)
+    if not os.path.isdir(run_dir):
         partial = run_dir.with_name(run_dir.name + ".partial")
-        hint = f" (only {partial.name} exists: the run is still going or crashed)" if partial.exists() else ""
-        raise ReportError(f"{run_dir}: no such run directory{hint}")
+        hint = f" (only {partial.name} exists: the run is still going or crashed)" if os.path.isdir(partial) else ""
+        raise ReportError(f"{one_line(run_dir, PATH_CHARS)}: no such run directory{hint}")
     for name in (SIGNALS_CSV, SUMMARY_JSON, CONFIG_YAML):
-        if not (run_dir / name).is_file():
+        if not is_file(run_dir / name):
             raise ReportError(f"{run_dir}: {name} missing (not a complete run record)")
     summary = _read(run_dir / SUMMARY_JSON, lambda text: json.loads(text))
     config = _read(run_dir / CONFIG_YAML, lambda text: yaml.safe_load(text)) or {}

@@ -1,7 +1,7 @@
 """One error path: a user's bad file is a HilError (exit 2) in one line naming the file and the key, line
 or frame, its content shown only escaped and cut short; anything else is a bug. The measured cases of
-issue 13, each through the real loaders on real files (and the real command line for a few); the ones
-whose fix is in a module owned elsewhere are xfail(strict) until it lands."""
+issue 13 and those the fuzz tier (tests/fuzz/) found, each through the real loaders on real files (and
+the real command line for a few)."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from pathlib import Path
 import can
 import pytest
 
-from hil.errors import DbcError, HilError, excerpt, one_line
+from hil.errors import DbcError, HilError, excerpt, one_line, shown
 from hil.io import mf4
 from hil.io.can.codec import DEFAULT_DBC, Codec
 from hil.io.can.signals import SendSchedule, SignalMap
@@ -71,6 +71,14 @@ def test_excerpt_escapes_control_characters_and_cuts_long_content():
     assert excerpt("y" * 500) == "'" + "y" * 60 + "'..."
     assert excerpt("\u202e") == "'\\u202e'"  # a right-to-left override would reorder the terminal line
     assert one_line("a\nb\x1b") == "a\\nb\\x1b" and one_line("é/ok") == "é/ok"
+
+
+def test_shown_bounds_any_value_from_a_file():
+    nested: list = [1] * 9
+    for _ in range(30):  # what nine YAML aliases a level make of a small file: 9**30 elements
+        nested = [nested] * 9
+    assert len(shown(nested)) < 200
+    assert shown("y" * 500) == excerpt("y" * 500) and len(shown(10**400)) < 100
 
 
 # -- schedules -------------------------------------------------------------------------------------------
@@ -346,6 +354,12 @@ def test_a_record_file_the_report_cannot_read_is_a_report_error_naming_it(tmp_pa
     assert expected in _message(info)
 
 
+def test_a_run_directory_name_no_system_opens_is_a_report_error():
+    with pytest.raises(ReportError) as info:
+        load_run(Path("y" * 5000))
+    assert "no such run directory" in _message(info)
+
+
 def test_numbers_no_float_holds_are_shown_as_not_available(tmp_path):
     run = make_run(tmp_path, "run", extra={"fuel_g": 10**400, "faults": [{"name": "f", "start_s": 10**400}]})
     _, md = write_report([run], tmp_path / "report")
@@ -359,7 +373,7 @@ def test_a_scenario_name_is_no_path_and_no_mathtext(tmp_path):
     assert fig.name.startswith("fig_") and "/" not in fig.name and "$" not in fig.name
 
 
-# -- found by the fuzz tier in modules owned elsewhere: each waits for its fix (xfail strict) ---------------
+# -- found by the fuzz tier ------------------------------------------------------------------------------
 
 
 def _scenario(tmp_path: Path, text: str) -> Path:
@@ -368,30 +382,28 @@ def _scenario(tmp_path: Path, text: str) -> Path:
     return path
 
 
-@pytest.mark.xfail(strict=True, reason="hil/criteria.py parse_criteria number(): float(v) overflows on 10**400")
 def test_a_criterion_bound_no_float_holds_is_a_config_error(tmp_path):
     path = _scenario(tmp_path, f"criteria: [{{name: x, signal: speed_kmh, stat: max, max: {10**400}}}]\n")
     with pytest.raises(HilError):
         load_scenario(path)
 
 
-@pytest.mark.xfail(strict=True, reason="hil/faults.py _number(): float(value) overflows on 10**400")
 def test_a_fault_time_no_float_holds_is_a_config_error(tmp_path):
     path = _scenario(tmp_path, f"faults: [{{target: pressure_sensor, kind: offset, bar: 1, at_s: {10**400}}}]\n")
     with pytest.raises(HilError):
         load_scenario(path)
 
 
-@pytest.mark.xfail(strict=True, reason="hil/params.py from_mapping: a wrong value is shown whole ({value!r})")
 def test_a_long_wrong_value_is_shown_short(tmp_path):
     with pytest.raises(HilError) as info:
         load_scenario(_scenario(tmp_path, f"algorithm: '{'y' * 3000}'\n"))
     assert len(str(info.value)) < 500
 
 
-@pytest.mark.xfail(
-    strict=True, reason="hil/criteria.py: a criterion's name is shown raw; hil/cli/__init__.py: print one_line(e)"
-)
 def test_a_criterion_name_with_control_characters_is_one_line_on_the_terminal(tmp_path):
     _scenario(tmp_path, 'criteria: [{name: "a\\e[2J\\nb", signal: nope, stat: max, max: 1}]\n')
     _user_error(_cli("run", "s.yaml", "--config", EMBEDDED, cwd=tmp_path), "s.yaml: criteria[0]")
+
+
+def test_a_scenario_name_no_system_opens_is_a_user_error(tmp_path):
+    _user_error(_cli("run", "y" * 5000, cwd=tmp_path), "yyyy")
