@@ -129,8 +129,8 @@ def _frames(kind: str, port: CanPort):
         good = CODEC.encode("BENCH_Sensor", SENSOR, port.next_counter("BENCH_Sensor"))
         if kind == "crc":
             yield bytes([good[0] ^ 0x5A]) + good[1:]
-        elif kind == "counter":
-            yield CODEC.encode("BENCH_Sensor", SENSOR, 7)  # valid CRC, counter frozen at 7
+        elif kind == "frozen_counter":
+            yield CODEC.encode("BENCH_Sensor", SENSOR, 7)  # valid CRC, counter frozen at 7: stale frames
         elif kind == "dlc":
             yield good[:3]
         elif kind == "timeout":
@@ -142,7 +142,7 @@ def _frames(kind: str, port: CanPort):
         k += 1
 
 
-@pytest.mark.parametrize("kind", ["timeout", "crc", "counter", "dlc", "open_circuit", "garbage"])
+@pytest.mark.parametrize("kind", ["timeout", "crc", "frozen_counter", "dlc", "open_circuit", "garbage"])
 def test_bad_input_drives_failsafe_and_recovers(realtime_pair, kind):
     bench, node = realtime_pair
     assert bench.run_until(regen_on)
@@ -150,7 +150,7 @@ def test_bad_input_drives_failsafe_and_recovers(realtime_pair, kind):
     cycles = node.stats.cycles
     assert node.mode == 2
     counts = node.port.supervisor.counts()
-    key = {"open_circuit": "invalid", "garbage": None}.get(kind, kind)
+    key = {"frozen_counter": "stale", "open_circuit": "invalid", "garbage": None}.get(kind, kind)
     if key:
         assert counts[key] >= 1, counts
     assert counts["episodes"] >= 1

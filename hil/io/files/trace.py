@@ -20,10 +20,13 @@ import numpy as np
 from can.io.blf import BLFParseError
 from cantools.database.can import Message, Signal
 
+from hil.config import MASTER_CYLINDER_MAX_BAR
 from hil.errors import PATH_CHARS, DbcError, HilError, excerpt, is_file, one_line
 from hil.io import mf4
 from hil.io.can.codec import Codec, FrameError, load_database
 from hil.io.files.schedule import MAX_DURATION_S, csv_number
+from hil.plant.driver import PEDAL_FORCE_MAX_N
+from hil.plant.driving_schedule import MAX_SPEED_KMH
 
 __all__ = [
     "Trace",
@@ -642,6 +645,16 @@ def _frame_label(frame: int, line: int | None) -> str:
 # -- validation and window ------------------------------------------------------------------------------
 
 
+# the highest brake value a trace may hold, by kind: the rig's full scale (the sensor, the valve driver,
+# the DBC), a driver's hardest push, a pedal's whole travel (about 150 mm on a car), the pedal's end
+BRAKE_MAX = {
+    "pressure_bar": MASTER_CYLINDER_MAX_BAR,
+    "pedal_force_n": PEDAL_FORCE_MAX_N,
+    "pedal_travel_mm": 300.0,
+    "pedal_travel_fraction": 1.0,
+}
+
+
 def _validate(s: _Samples, where: str, max_gap_s: float) -> None:
     """Finite values, physical ranges, strictly increasing time without long gaps; errors name the sample."""
     columns = [("time", s.t), (s.brake_name, s.brake), ("accelerator", s.accelerator), ("target speed", s.target)]
@@ -650,9 +663,9 @@ def _validate(s: _Samples, where: str, max_gap_s: float) -> None:
             i = int(np.flatnonzero(~np.isfinite(values))[0])
             raise TraceError(f"{where}: {s.label(i)}: {name} is {values[i]} (not a finite number)")
     limits = [
-        (s.brake_name, s.brake, 0.0, 1.0 if s.kind == "pedal_travel_fraction" else math.inf),
+        (s.brake_name, s.brake, 0.0, BRAKE_MAX[s.kind]),
         ("accelerator", s.accelerator, 0.0, 1.0),
-        ("target speed", s.target, 0.0, math.inf),
+        ("target speed", s.target, 0.0, MAX_SPEED_KMH / 3.6),  # m/s here
     ]
     for name, values, lo, hi in limits:
         if values is None:

@@ -407,3 +407,18 @@ def test_a_criterion_name_with_control_characters_is_one_line_on_the_terminal(tm
 
 def test_a_scenario_name_no_system_opens_is_a_user_error(tmp_path):
     _user_error(_cli("run", "y" * 5000, cwd=tmp_path), "yyyy")
+
+
+@pytest.mark.parametrize(
+    "column, value, limit",
+    [
+        ("master_cylinder_bar", "1e300", "0..250"),  # the 1e300 bar: the rig's full scale
+        ("pedal_force_n", "2500", "0..2000"),  # beyond a driver's hardest push
+        ("brake_travel_mm", "400", "0..300"),
+    ],
+)
+def test_a_trace_value_beyond_its_physical_range_is_a_trace_error_naming_the_line(tmp_path, column, value, limit):
+    path = tmp_path / "trace.csv"
+    path.write_text(f"time_s,{column}\n0,0\n1,{value}\n")
+    with pytest.raises(TraceError, match=rf"trace.csv: line 3: {column} .* must be within {limit}"):
+        load_trace(path)
