@@ -134,6 +134,7 @@ def test_xdist_workers_each_have_their_own_bus(pytester: pytest.Pytester, tmp_pa
     pytest.importorskip("xdist")
     for name in ("left", "right"):
         pytester.makefile(".yaml", **{f"scenario_{name}": scenario_yaml(name, PASSING)})
+    before = _plugin_namespaces()  # this run's own workers' (pytest-xdist's gw0, gw1), if it has some
     result = pytester.runpytest(*PLUGIN, "-n", "2", "--hil-keep", "all", "--hil-records", "recs")
     result.assert_outcomes(passed=2)
     runs = summaries(pytester.path / "recs")
@@ -165,11 +166,12 @@ def test_xdist_workers_each_have_their_own_bus(pytester: pytest.Pytester, tmp_pa
         assert runs[0]["channel"] != runs[1]["channel"]  # two workers, two multicast groups
     signals = {(p / "signals.csv").read_bytes() for p in (pytester.path / "recs").glob("*/*")}
     assert signals == {(single / "signals.csv").read_bytes()}  # lockstep: bit-identical on every bus
-    assert not [
-        n
-        for n in subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout.split()
-        if n.startswith("hilp-gw")
-    ]  # the workers' namespaces are gone
+    assert _plugin_namespaces() <= before  # the inner workers' namespaces are gone
+
+
+def _plugin_namespaces() -> set[str]:
+    out = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout.split()
+    return {n for n in out if n.startswith("hilp-gw")}
 
 
 def test_compare_criteria_run_after_the_run_they_name(pytester: pytest.Pytester) -> None:

@@ -19,7 +19,9 @@ TIER = "tests/socketcan"
 VM = ROOT / "scripts" / "vcan_vm.sh"
 EX_UNAVAILABLE = 126  # scripts/vcan_vm.sh: the VM cannot be set up on this host
 SETUP_TIMEOUT_S = 900.0  # apt-get install and a 70 MB kernel download at worst
-GUEST_TIMEOUT_S = float(os.environ.get("VM_TIMEOUT", "900"))  # vcan_vm.sh's own limit on the guest
+# the guest's limit (vcan_vm.sh's VM_TIMEOUT): the tier took 440 s in the guest beside a quiet host and
+# over 900 s beside the other tiers under pytest-xdist, which take longer still (so it costs CI no time)
+GUEST_TIMEOUT_S = float(os.environ.get("VM_TIMEOUT", "1800"))
 
 
 def _native_vcan() -> bool:
@@ -54,6 +56,7 @@ def test_socketcan_tier_passes():
         "HIL_SOCKETCAN_TIER": "1",
         "PYTHONUNBUFFERED": "1",
         "VM_ENV": "CI HIL_SOCKETCAN_TIER PYTHONUNBUFFERED",
+        "VM_TIMEOUT": f"{GUEST_TIMEOUT_S:.0f}",
     }
     if _native_vcan():
         where = "natively"
