@@ -125,12 +125,16 @@ def test_realtime_bcu_commands_regen_per_fig4(realtime_pair, car10):
 def _frames(kind: str, port: CanPort):
     """Raw BENCH_Sensor payloads for each fault, forever, continuing the port's alive counter."""
     k = 0
+    frozen: int | None = None
     while True:
         good = CODEC.encode("BENCH_Sensor", SENSOR, port.next_counter("BENCH_Sensor"))
         if kind == "crc":
             yield bytes([good[0] ^ 0x5A]) + good[1:]
         elif kind == "frozen_counter":
-            yield CODEC.encode("BENCH_Sensor", SENSOR, 7)  # valid CRC, counter frozen at 7: stale frames
+            # valid CRC, the counter frozen where it was (a jump to some other value would be a counter
+            # fault first): stale frames only
+            frozen = good[1] & 0x0F if frozen is None else frozen
+            yield CODEC.encode("BENCH_Sensor", SENSOR, frozen)
         elif kind == "dlc":
             yield good[:3]
         elif kind == "timeout":
