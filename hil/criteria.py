@@ -11,8 +11,10 @@ from typing import Any, NamedTuple, NoReturn
 
 import numpy as np
 
+from hil.config import MASTER_CYLINDER_MAX_BAR
 from hil.errors import one_line, shown
 from hil.params import ConfigError
+from hil.plant.driving_schedule import MAX_SPEED_KMH
 
 STATS: dict[str, Callable[[np.ndarray], float]] = {
     "max": lambda x: float(np.max(x)),
@@ -71,11 +73,11 @@ class Range(NamedTuple):
 
 
 INF = math.inf
-# The numbers below are the sources' own; tests/unit/test_criteria_ranges.py holds them to those sources,
-# since criteria import nothing of the rig, the plant or the DBC.
-PRESSURE_MAX_BAR = 250.0  # the rig's full scale: the sensor's range, the valve driver's top command, the DBC's
-ACCUMULATOR_MAX_BAR = 300.0  # BENCH_Hydraulics.AccumulatorPressure's range (relief valves sit below it)
-TARGET_SPEED_MAX_KMH = 250.0  # a schedule above it is refused (driving_schedule.MAX_SPEED_KMH)
+PRESSURE_MAX_BAR = MASTER_CYLINDER_MAX_BAR  # the rig's full scale: the sensor's range, the valve driver's, the DBC's
+# BENCH_Hydraulics.AccumulatorPressure's range (relief valves sit below it); the DBC is not read here, so
+# tests/unit/test_criteria_ranges.py holds this to it
+ACCUMULATOR_MAX_BAR = 300.0
+TARGET_SPEED_MAX_KMH = MAX_SPEED_KMH  # a schedule above it is refused
 _FLAG = "a 0/1 flag (its mean is the share of the time it was 1)"
 _PRESSURE = f"a gauge pressure, at most the rig's full scale of {PRESSURE_MAX_BAR:g} bar"
 _COUNT = "a count of events"
