@@ -211,8 +211,17 @@ class BenchConfig:
     rig: RigConfig = param("the emulated rig hardware")
     realtime: RealtimeConfig = param("realtime clock options (warned about and skipped where not permitted)")
     record: RecordConfig = param("the run record")
+    plant: str = param(
+        "compiled (the plant's steps compiled with numba, the default) or reference (the pure-Python modules, "
+        "which a compiled run agrees with to the bit; a run with faults always steps the reference)",
+        default="compiled",
+        optional=True,
+    )
 
     def __post_init__(self) -> None:
+        require(
+            self.plant in ("compiled", "reference"), "plant", f"must be compiled or reference, got {shown(self.plant)}"
+        )
         require(self.clock in CLOCKS, "clock", f"must be realtime or lockstep, got {shown(self.clock)}")
         require(
             self.realtime.spin_s < 1.0 / self.plant_rate_hz,

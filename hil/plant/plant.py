@@ -404,14 +404,15 @@ class Plant:
         w_top = max(p.engine.max_speed_rpm, p.motor.max_speed_rpm) * RPM
         w_cells = 2000
         # one grid index for the three (grid spacing under 0.5 rad/s: interpolation error < 1e-3 N m)
-        self._shaft_at = Rows(
+        self._shaft_rows = Rows(
             0.0,
             w_cells / w_top,
             [
                 (p.engine.curve(w), motor.available_torque_nm(p.motor, w), engine.friction_torque_nm(p.engine, w))
                 for w in (float(x) for x in np.linspace(0.0, w_top, w_cells + 1))
             ],
-        ).at
+        )
+        self._shaft_at = self._shaft_rows.at
         vp = p.vehicle
         self._m_g = vp.mass_kg * vp.gravity_m_s2
         self._crr_mg = self._m_g * vp.rolling_resistance_coefficient

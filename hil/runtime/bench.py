@@ -16,7 +16,7 @@ from hil.io.can.signals import SendSchedule
 from hil.io.record import schema
 from hil.plant import driver, wheel_brakes
 from hil.plant.driving_schedule import Schedule
-from hil.plant.plant import Plant, PlantInputs, PlantState
+from hil.plant.plant import Plant, PlantInputs, PlantState, heun
 from hil.rig.pressure_sensor import PressureSensor, PressureSensorParams
 from hil.rig.pump_driver import PumpDriver, PumpDriverParams
 from hil.rig.valve_driver import ReducingValveDriver
@@ -231,6 +231,27 @@ class BenchCore:
         self.bcu_failsafe_s = 0.0
         self._status_seen: object = None
         self._bcu_was_active = False
+        # which plant steps, and why not the compiled one (summary.json says both)
+        self.plant_note: str | None = None
+        self._fast = self._compiled(bench.plant, bool(faults))
+        self.plant_code = "compiled" if self._fast is not None else "reference"
+
+    def _compiled(self, wanted: str, faults: bool) -> _Compiled | None:
+        """The compiled steps for a bench without faults (their models live in the reference), or None."""
+        if wanted != "compiled":
+            self.plant_note = f"the bench config asks for plant: {wanted}"
+        elif faults:
+            self.plant_note = "a run with faults steps the reference, which carries the faults' models"
+        elif self.plant._integrator is not heun:
+            self.plant_note = "the compiled plant integrates with Heun only"
+        else:
+            from hil.runtime import compiled  # numba's import and the kernel's cache load only where used
+
+            kernel = compiled.kernel()
+            if kernel is not None:
+                return _Compiled(self, kernel)
+            self.plant_note = f"the compiled plant is not available: {compiled.why_not()}"
+        return None
 
     @property
     def t(self) -> float:
@@ -238,8 +259,19 @@ class BenchCore:
 
     # -- the plant step ------------------------------------------------------------------------------
 
+    def advance(self, n: int) -> None:
+        """n plant steps at once: the compiled kernel where it runs (one call), else step() n times."""
+        if self._fast is not None:
+            self._fast.steps(n)
+        else:
+            for _ in range(n):
+                self.step()
+
     def step(self) -> None:
         """One plant step: faults due, pedals (driver model or replayed trace), plant, sensor, integrity."""
+        if self._fast is not None:
+            self._fast.steps(1)
+            return
         if self.faults is not None:
             self.faults.step(self)
         t = self.k * self.dt
@@ -447,3 +479,106 @@ class BenchCore:
 
     def record_row(self) -> tuple[float, ...]:
         return schema.row(self)
+
+
+class _Compiled:
+    """BenchCore.step's work for n steps in one call of the compiled kernel (hil/runtime/compiled.py).
+
+    The kernel's state vector holds the driver's, the sensor's, the integrity check's and the tracking's
+    state between calls; the bench's attributes mirror it after every call (what the record, the CAN
+    frames and the summary read), and the plant state and inputs go in from them before every call, so
+    whatever set them between calls (the BCU's commands, a rest after a scenario) is what the kernel uses.
+    """
+
+    def __init__(self, core: BenchCore, kernel: Any) -> None:
+        import numpy as np
+
+        from hil.runtime import compiled as cc
+
+        self.core, self.kernel, self.cc = core, kernel, cc
+        self.c = cc.constants(core.plant, core.vehicle.driver, core.sensor, core.integrity, core._wheel_per_motor_nm)
+        self.st = np.zeros(cc.N_STATE)
+        self.st[cc.S_FILTERED] = math.nan
+        self.st[cc.I_SINCE] = math.nan
+        self.np = np
+        self._noise = np.zeros(max(1, core.steps_per_cycle))
+        self._state_in: object = None  # the PlantState the vector holds (written back by the kernel)
+        self._schedule: object = None
+        self._sched = cc.NO_SCHEDULE
+        pedals = core.pedals
+        self._pedals: object = pedals
+        self._trace = self._trace_arrays(pedals)
+
+    def _trace_arrays(self, pedals: Pedals | None) -> tuple[Any, Any, bool]:
+        cc, np = self.cc, self.np
+        if pedals is None:
+            return cc.NO_TRACE, cc.NO_TRACE, False
+        brake = np.asarray(pedals.brake, dtype=np.float64)
+        accel = cc.NO_TRACE if pedals.accelerator is None else np.asarray(pedals.accelerator, dtype=np.float64)
+        return brake, accel, bool(pedals.pressure)
+
+    def steps(self, n: int) -> None:
+        core, cc, st = self.core, self.cc, self.st
+        if core.state is not self._state_in:
+            st[: cc.N_PLANT] = core.state
+        u = core.inputs
+        st[cc.U_ACCEL : cc.U_GRADE + 1] = (
+            u.accelerator,
+            u.brake_pedal_force_n,
+            math.nan if u.master_cylinder_override_bar is None else u.master_cylinder_override_bar,
+            u.regen_torque_request_nm,
+            u.front_valve_active,
+            u.front_pressure_command_bar,
+            u.pump_on,
+            u.grade_rad,
+        )
+        st[cc.B_K] = core.k
+        if core.schedule is not self._schedule:
+            self._schedule = core.schedule
+            self._sched = cc.NO_SCHEDULE if core.schedule is None else cc.schedule_array(core.schedule)
+        if core.pedals is not self._pedals:
+            self._pedals = core.pedals
+            self._trace = self._trace_arrays(core.pedals)
+        sensor = core.sensor
+        noise = self._noise
+        if len(noise) < n:
+            noise = self._noise = self.np.zeros(n)
+        std = sensor.params.noise_std_bar
+        if std > 0.0:  # the sensor's own generator, draw for draw as its step() would
+            gauss = sensor._rng.gauss
+            noise[:n] = [gauss(0.0, std) for _ in range(n)]
+        brake, accel, pressure = self._trace
+        self.kernel(n, st, self.c, noise, self._sched, brake, accel, pressure)
+
+        v = st.tolist()
+        plant = v[: cc.N_PLANT]
+        plant[37] = plant[37] != 0.0  # front_valve_active, clutch_locked: bools in PlantState
+        plant[38] = plant[38] != 0.0
+        core.state = self._state_in = tuple.__new__(PlantState, plant)
+        core.inputs = PlantInputs(
+            v[cc.U_ACCEL],
+            v[cc.U_BRAKE],
+            None if math.isnan(v[cc.U_OVERRIDE]) else v[cc.U_OVERRIDE],
+            u.regen_torque_request_nm,
+            u.front_valve_active,
+            u.front_pressure_command_bar,
+            u.pump_on,
+            u.grade_rad,
+        )
+        core.driver_state = driver.DriverState(v[cc.D_INTEGRAL], v[cc.D_V_PREV], v[cc.D_ACCEL])
+        reading = v[cc.S_READING]
+        core.reading = reading
+        sensor._filtered_bar = v[cc.S_FILTERED]
+        sensor._analog_bar = v[cc.S_ANALOG]
+        sensor._last, sensor._has_last = reading, True
+        sensor._steps += n
+        core.k = int(v[cc.B_K])
+        core.target_mps = v[cc.B_TARGET]
+        core._conventional_front_bar = v[cc.B_CONV_FRONT]
+        core.braking_demand_nm, core.braking_deficit_nm = v[cc.B_DEMAND], v[cc.B_DEFICIT]
+        ig = core.integrity
+        ig.max_pct, ig.deficit_s, ig.episodes = v[cc.I_MAX_PCT], v[cc.I_DEFICIT_S], int(v[cc.I_EPISODES])
+        ig._since = None if math.isnan(v[cc.I_SINCE]) else v[cc.I_SINCE]
+        ig._counted = v[cc.I_COUNTED] != 0.0
+        tr = core.tracking
+        tr.n, tr.sum_sq_kmh2, tr.max_kmh = int(v[cc.T_N]), v[cc.T_SUM_SQ], v[cc.T_MAX]

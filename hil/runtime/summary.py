@@ -91,6 +91,8 @@ def summarize(
     return {
         "scenario": scenario.name if scenario else None,
         "clock": timing.clock,
+        "plant": core.plant_code,
+        "plant_note": core.plant_note,
         "interface": interface["interface"],
         "channel": interface["channel"],
         "duration_s": round(core.t, 6),
