@@ -11,6 +11,7 @@ bcu:
   reply_timeout_s: 2.0  # lockstep: a BCU that does not answer a cycle in 2 s fails the run
   startup_timeout_s: 30.0
 plant_rate_hz: 1000        # plant step 1 ms; the CAN cycle is the DBC's (BENCH_Sensor, 10 ms)
+plant: compiled            # or reference: the pure-Python modules, the same to the bit (docs/model.md)
 rig:                       # emulated rig hardware (docs/model.md#emulated-rig)
   sensor_range_max_bar: 250.0
   sensor_adc_bits: 12

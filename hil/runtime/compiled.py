@@ -406,8 +406,10 @@ try:  # numba compiles at the first call (or loads its cache); without it the re
     def _jit(f: Callable[..., Any]) -> Any:
         return numba.njit(cache=True, nogil=True)(f)
 
-except ImportError:  # pragma: no cover - numba is a dependency; a broken install falls back to the reference
+    _import_error = ""
+except ImportError as e:  # numba is a dependency; a broken install falls back to the reference
     numba = None  # type: ignore[assignment]
+    _import_error = str(e)
 
     def _jit(f: Callable[..., Any]) -> Any:
         return f
@@ -886,7 +888,7 @@ def kernel() -> Kernel | None:
     if os.environ.get("HIL_PLANT", "compiled") == "reference":
         _why_not = "HIL_PLANT=reference"
     elif numba is None:
-        _why_not = "numba is not installed"
+        _why_not = f"numba cannot be imported ({_import_error})"
     else:
         try:  # one step of a car at rest, with the argument types of every later call
             c = np.zeros(N_SCALARS + 8)

@@ -115,6 +115,46 @@ def test_udds_with_a_spawned_bcu_over_udp_multicast_is_bit_identical(netns, tmp_
     assert (out / "signals.csv").read_bytes() == (udds_embedded / "signals.csv").read_bytes()
 
 
+@pytest.mark.slow
+def test_udds_on_the_reference_plant_is_bit_identical_to_the_compiled_one(tmp_path, udds_embedded):
+    """The compiled plant (the default) is held to the pure-Python modules on a whole cycle with the BCU in
+    the loop: every recorded signal to the bit, and every figure of the summary but the wall clock's."""
+    data = yaml.safe_load((BENCH / "embedded.yaml").read_text())
+    data["plant"] = "reference"
+    config = tmp_path / "reference.yaml"
+    config.write_text(yaml.safe_dump(data))
+    out = tmp_path / "reference"
+    r = hil("run", "udds", "--config", str(config), "--out", str(out))
+    assert r.returncode == 0, r.stdout + r.stderr
+    ref, fast = summary(out), summary(udds_embedded)
+    assert (ref["plant"], fast["plant"]) == ("reference", "compiled") and fast["plant_note"] is None
+    assert (out / "signals.csv").read_bytes() == (udds_embedded / "signals.csv").read_bytes()
+    timing = {"real_time_factor", "lateness_p99_us", "plant", "plant_note", "channel"}  # channel: per process
+    assert {k: v for k, v in ref.items() if k not in timing} == {k: v for k, v in fast.items() if k not in timing}
+
+
+def test_a_bench_whose_numba_cannot_load_says_so_and_runs_the_reference(tmp_path):
+    """A broken numba install (here one that fails on import): the run warns, steps the reference, passes."""
+    broken = tmp_path / "site" / "numba"
+    broken.mkdir(parents=True)
+    (broken / "__init__.py").write_text("raise ImportError('this numba is broken on purpose')\n")
+    scenario = scenario_file(tmp_path, "udds", name="one_second", duration_s=1.0)
+    out = tmp_path / "run"
+    r = subprocess.run(
+        [sys.executable, "-m", "hil.cli", "run", str(scenario), "--config", str(BENCH / "embedded.yaml")]
+        + ["--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+        env={**os.environ, "PYTHONPATH": str(broken.parent)},
+    )
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "compiled plant not available" in r.stderr and "broken on purpose" in r.stderr
+    s = summary(out)
+    assert s["plant"] == "reference" and "broken on purpose" in s["plant_note"] and s["verdict"] == "pass"
+
+
 def test_two_lockstep_runs_give_identical_signals(tmp_path):
     outs = []
     for k in range(2):

@@ -55,7 +55,10 @@ def test_socketcan_tier_passes():
         **os.environ,
         "HIL_SOCKETCAN_TIER": "1",
         "PYTHONUNBUFFERED": "1",
-        "VM_ENV": "CI HIL_SOCKETCAN_TIER PYTHONUNBUFFERED",
+        # the tier tests the bus: the guest's emulated CPU would compile the plant afresh (numba's cache is
+        # per CPU) in every bench process, minutes under software emulation; the reference is the same to the bit
+        "HIL_PLANT": "reference",
+        "VM_ENV": "CI HIL_SOCKETCAN_TIER PYTHONUNBUFFERED HIL_PLANT",
         "VM_TIMEOUT": f"{GUEST_TIMEOUT_S:.0f}",
     }
     if _native_vcan():
