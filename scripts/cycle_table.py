@@ -1,21 +1,28 @@
 #!/usr/bin/env python3
-"""Run every standard-cycle scenario (configs/scenarios/cycles/: 5 cycles x 2 cars x 2 algorithms) in
-lockstep on the embedded bench and write the energy table into README.md between its markers.
+"""Make the README's cycle table by a campaign: configs/campaigns/cycles.yaml runs every standard-cycle scenario
+(configs/scenarios/cycles/: 5 cycles x 2 cars x 2 algorithms) in lockstep on the embedded bench with
+`hil-bench campaign`, and this writes the energy table into README.md between its markers.
 
-The runs are independent: --jobs N runs N at a time (default: the number of CPUs). Records go to
---runs (default: a temporary directory, removed afterwards).
+The runs go side by side on a local Dask cluster, one worker per core (--workers N), or on an existing one
+(--scheduler tcp://HOST:PORT). The campaign directory is --runs (kept, and run again it resumes: finished runs
+are not run again) or a temporary one, removed afterwards; --from-records DIR makes the table of an earlier
+--runs DIR. About ten minutes of both CPUs of a 2-core machine:
+
+    python3 scripts/cycle_table.py                      # the table into README.md
+    python3 scripts/cycle_table.py --runs campaigns/cycles --print-only
 """
 
 from __future__ import annotations
 
 import readme_table
 
-CYCLES = readme_table.ROOT / "configs" / "scenarios" / "cycles"
+CAMPAIGN = readme_table.ROOT / "configs" / "campaigns" / "cycles.yaml"
 BEGIN, END = "<!-- cycle-table:begin (scripts/cycle_table.py) -->", "<!-- cycle-table:end -->"
 ORDER = ("udds", "hwfet", "us06", "wltc3b", "nedc")
 
 
 def table(summaries: dict[str, dict]) -> str:
+    """A row a run (by its scenario's name, cycle_car_algorithm), in the order of ORDER."""
     rows = [
         "| cycle | motor | algorithm | distance [km] | braking at the wheels [Wh] | regen into the battery [Wh] "
         "| recovered [%] | SOC change [%] | fuel [g] | fuel [l/100 km] | speed error RMS / max [km/h] | verdict |",
@@ -36,7 +43,7 @@ def table(summaries: dict[str, dict]) -> str:
 
 
 def main() -> None:
-    readme_table.main(__doc__ or "", CYCLES, table, BEGIN, END)
+    readme_table.campaign_main(__doc__ or "", CAMPAIGN, table, BEGIN, END)
 
 
 if __name__ == "__main__":

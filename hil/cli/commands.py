@@ -379,6 +379,72 @@ def replay(args: argparse.Namespace) -> int:
     return _run_and_report(bench, scenario, scenario_dir, _out(args), scenario.name, STOP, speed=args.speed)
 
 
+def _campaign_out(args: argparse.Namespace, name: str) -> Path:
+    """--out, or campaigns/<name> (no date: the same campaign again resumes in the same directory)."""
+    import re
+
+    if args.out is not None:
+        if not args.out.strip():
+            raise UsageError("--out: empty (leave it out for the default campaigns/<the campaign's name>)")
+        return Path(args.out)
+    return Path("campaigns") / (re.sub(r"[^A-Za-z0-9._-]", "_", name).lstrip(".")[:200] or "campaign")
+
+
+def campaign(args: argparse.Namespace) -> int:
+    import logging
+    import signal
+    import time
+
+    import distributed  # noqa: F401 - its import sets its loggers to INFO: a cluster's start and stop are no news
+    from tqdm import tqdm
+
+    from hil.io.files.campaign import load_campaign
+    from hil.runtime.campaign import run_campaign
+
+    logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    logging.getLogger("distributed").setLevel(logging.WARNING)
+    # SIGTERM stops it as Ctrl-C does: the cluster is closed on the way out (a local one's workers with it),
+    # and what did not finish runs when the campaign is resumed
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    spec = load_campaign(args.file)  # every point checked before the directory is touched
+    out = _campaign_out(args, spec.name)
+    print(f"hil-bench campaign: {spec.name} ({len(spec.points)} runs) -> {out}", flush=True)
+    bar: list[tqdm] = []  # on a terminal only: nothing but the run lines in a log
+    begun = time.perf_counter()
+
+    def started(to_run: int, resumed: int, where: str) -> None:
+        print(f"  {resumed} finished earlier, {to_run} to run on {where}", flush=True)
+        if to_run and sys.stderr.isatty():
+            bar.append(tqdm(total=to_run, unit="run", file=sys.stderr, dynamic_ncols=True))
+
+    def finished(o) -> None:
+        wall = f"{o.wall_s:.1f} s" if o.wall_s is not None else "-"
+        line = f"{o.status:5s}  {o.name}  ({wall})" + (f": {o.error}" if o.error else "")
+        if bar:
+            bar[0].write(line, file=sys.stdout)
+            bar[0].update()
+        else:
+            print(line, flush=True)
+
+    try:
+        result = run_campaign(spec, out, args.scheduler, args.workers, started, finished)
+    finally:
+        for b in bar:
+            b.close()
+    print(f"results: {result.csv}, {result.parquet}")
+    if result.plot is not None:
+        print(f"plot: {result.plot}")
+    counts = {s: sum(o.status == s for o in result.outcomes) for s in ("pass", "fail", "error")}
+    print(
+        f"{len(result.outcomes)} runs: {counts['pass']} passed, {counts['fail']} failed, {counts['error']} raised "
+        f"or did not run ({time.perf_counter() - begun:.1f} s)"
+    )
+    for o in result.failed:
+        why = o.error or "; ".join(map(str, (o.summary or {}).get("failed_checks") or ())) or o.status
+        print(f"hil-bench: run {o.name}: {o.status}: {one_line(why, 300)}", file=sys.stderr)
+    return EXIT_FAILED if result.failed else EXIT_OK
+
+
 def report(args: argparse.Namespace) -> int:
     from hil.io.record.report import ReportError, write_report
 

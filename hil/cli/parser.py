@@ -258,4 +258,39 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("--out", default="report", help="directory for the figure and report.md (default: %(default)s)")
     report.add_argument("--title", help="figure and report title (default: from the scenario)")
     report.set_defaults(func=commands.report)
+
+    camp = sub.add_parser(
+        "campaign",
+        help="run a matrix of scenarios x vehicles x algorithms x parameter overrides on Dask, one table of results",
+        description="Run a campaign file's matrix (docs/campaigns.md): every combination of its scenarios, "
+        "vehicles, algorithms and parameter overrides (e.g. the motor's maximum torque, the BCU's V1/V2, "
+        "a blending, a fault) is an ordinary run record under OUT/runs/, run in lockstep with the BCU "
+        "embedded, side by side on a Dask LocalCluster (one worker process per core) or on an existing "
+        "Dask scheduler. The results go into OUT/results.csv and OUT/results.parquet (a row a run: its "
+        "axes, status, verdict and summary numbers) and OUT/summary.png (the recovered share against the "
+        "first axis that varies). Running it again resumes: runs whose record is finished are not run "
+        "again. A progress bar on stderr when it is a terminal. Exit code 0: every run passed; 1: a run "
+        "failed or raised (the others still ran); 2: a bad campaign file (naming the file and the key) "
+        "or setup; 130: stopped by SIGINT or SIGTERM (what did not finish runs when resumed).",
+    )
+    camp.add_argument("file", metavar="FILE", help="campaign YAML, e.g. configs/campaigns/cycles.yaml")
+    camp.add_argument(
+        "--out",
+        metavar="DIR",
+        help="campaign directory; the same one again resumes (default: campaigns/<the campaign's name>)",
+    )
+    where = camp.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers",
+        type=_positive_int,
+        metavar="N",
+        help="worker processes of the local cluster (default: one per core, at most one per run)",
+    )
+    where.add_argument(
+        "--scheduler",
+        metavar="tcp://HOST:PORT",
+        help="run on an existing Dask cluster (`dask scheduler`, `dask worker ADDRESS --nthreads 1`) instead of "
+        "a local one; its workers need hil-bench installed and must see FILE's scenarios and OUT at the same paths",
+    )
+    camp.set_defaults(func=commands.campaign)
     return ap
