@@ -30,7 +30,10 @@ plant:
     friction_mep_bar: 0.60                # Chen-Flynn style FMEP = a + b n + c n^2, n in 1000 r/min
     friction_mep_per_krpm_bar: 0.12
     friction_mep_per_krpm2_bar: 0.03
-    indicated_efficiency: 0.38            # Willans line slope
+    indicated_efficiency: 0.38            # gross indicated efficiency at full load
+    pumping_mep_closed_bar: 0.90          # throttled: manifold vacuum at idle (docs/model.md#engine)
+    pumping_mep_open_bar: 0.15            # wide open: exhaust back pressure
+    light_load_efficiency_loss: 0.25      # heat loss and slow combustion at light load
     fuel_lhv_mj_kg: 43.0                  # gasoline
     aux_loss_nm: 1.0                      # T_LOSS of eq. (7): alternator-free HEV accessories
     ool_torque_fraction: 0.85
@@ -64,6 +67,7 @@ plant:
     shift_coefficient_per_n_rad: [3.0e-6, 2.5e-6, 2.0e-6]  # b(i), order of Ide et al.'s measurements
     thrust_gain_n: 8000.0
     thrust_limit_n: 4000.0
+    max_ratio_rate_per_s: 1.5            # chosen default: the whole range in about 1.3 s (docs/model.md#cvt)
   strategy:
     assist_threshold_kw: 20.0
     target_soc_pct: 60.0

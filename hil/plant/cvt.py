@@ -48,6 +48,14 @@ class CvtParams:
         unit="N",
         why="a fraction of the 10-50 kN a belt CVT's primary pulley is clamped with",
     )
+    max_ratio_rate_per_s: float = param(
+        "fastest ratio change the pulleys' hydraulics allow, either way (docs/model.md#cvt)",
+        gt=0,
+        within=(0.1, 20),
+        unit="1/s",
+        why="a slow tractor drive's 0.1 to a racing shift's 20; production belt CVTs shift their whole "
+        "range (about 5:1) in one to two seconds, 1-3 per second",
+    )
     b: Table = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -85,6 +93,8 @@ def ratio_rate_per_s(p: CvtParams, ratio: float, ratio_desired: float, w_primary
     lim = p.thrust_limit_n
     offset = lim if offset > lim else (-lim if offset < -lim else offset)
     rate = -p.b(ratio) * w_primary_rad_s * offset
+    top = p.max_ratio_rate_per_s  # the oil flow into the primary pulley bounds the shift speed
+    rate = top if rate > top else (-top if rate < -top else rate)
     if (ratio >= p.ratio_max and rate > 0.0) or (ratio <= p.ratio_min and rate < 0.0):
         return 0.0
     return rate

@@ -86,6 +86,31 @@ class EngineParams:
         unit="",
         why="a spark-ignition engine 0.35-0.40, a diesel up to 0.5",
     )
+    pumping_mep_closed_bar: float = param(
+        "pumping mean effective pressure with the throttle closed (no load)",
+        ge=0,
+        within=(0, 1.2),
+        unit="bar",
+        why="0: none (a diesel, no throttle); a throttled petrol engine at idle pumps against 0.6-1 bar of "
+        "manifold vacuum, never more than the atmosphere's 1 bar",
+    )
+    pumping_mep_open_bar: float = param(
+        "pumping mean effective pressure at full load (throttle wide open: exhaust back pressure only)",
+        ge=0,
+        within=(0, 0.5),
+        unit="bar",
+        why="0: none; 0.1-0.3 bar of exhaust back pressure at wide-open throttle",
+    )
+    light_load_efficiency_loss: float = param(
+        "fall of the indicated efficiency at no load, as a share of indicated_efficiency (quadratic in "
+        "the unused load)",
+        ge=0,
+        lt=1,
+        within=(0, 0.5),
+        unit="",
+        why="0: flat; at light load heat loss and slow combustion take 15-35 % of a petrol engine's "
+        "indicated efficiency",
+    )
     fuel_lhv_mj_kg: float = param(
         "fuel lower heating value",
         gt=0,
@@ -142,6 +167,12 @@ class EngineParams:
             "ool_max_speed_rpm",
             "must lie between ool_min_speed_rpm and max_speed_rpm (the rev limiter cuts fuel there)",
         )
+        require(
+            self.pumping_mep_open_bar <= self.pumping_mep_closed_bar,
+            "pumping_mep_open_bar",
+            f"must not exceed pumping_mep_closed_bar ({self.pumping_mep_closed_bar:g} bar): opening the throttle "
+            "lowers the pumping work",
+        )
         speeds = self.torque_curve_speed_rpm
         require(
             speeds[0] <= self.idle_speed_rpm and speeds[-1] >= self.max_speed_rpm,
@@ -181,13 +212,25 @@ def friction_torque_nm(p: EngineParams, w_rad_s: float) -> float:
     return fmep_pa * p.displacement_l * 1e-3 / (4.0 * math.pi)
 
 
-def fuel_rate_g_s(p: EngineParams, torque_nm: float, w_rad_s: float, friction_nm: float) -> float:
-    """Willans line: fuel power = (brake power + friction power) / indicated efficiency; zero when cut.
-    friction_nm is friction_torque_nm(p, w_rad_s), which the caller has at hand."""
-    indicated_w = (torque_nm + friction_nm) * w_rad_s
-    if indicated_w <= 0.0:
+def fuel_rate_g_s(p: EngineParams, torque_nm: float, w_rad_s: float, friction_nm: float, full_load_nm: float) -> float:
+    """Fuel by the indicated work it takes: brake, friction and pumping torque over the indicated
+    efficiency at this load (docs/model.md#engine); zero in fuel cut (brake torque -friction_nm).
+
+    The load L is the share of the full-load indicated torque in use, (T + T_fric) / (T_full + T_fric):
+    the throttle's opening. Pumping falls linearly from pumping_mep_closed_bar at L = 0 to
+    pumping_mep_open_bar at L = 1; the indicated efficiency falls by light_load_efficiency_loss (1 - L)^2.
+    friction_nm and full_load_nm are friction_torque_nm(p, w) and curve(w), which the caller has at hand.
+    """
+    if torque_nm <= -friction_nm:
         return 0.0
-    return indicated_w / p.indicated_efficiency / (p.fuel_lhv_mj_kg * 1e3)
+    gross = torque_nm + friction_nm
+    load = gross / (full_load_nm + friction_nm)
+    load = 1.0 if load > 1.0 else load
+    pmep_pa = 1e5 * (p.pumping_mep_open_bar + (p.pumping_mep_closed_bar - p.pumping_mep_open_bar) * (1.0 - load))
+    unused = 1.0 - load
+    eta = p.indicated_efficiency * (1.0 - p.light_load_efficiency_loss * unused * unused)
+    indicated_w = (gross + pmep_pa * p.displacement_l * 1e-3 / (4.0 * math.pi)) * w_rad_s
+    return indicated_w / eta / (p.fuel_lhv_mj_kg * 1e3)
 
 
 def brake_torque_nm(

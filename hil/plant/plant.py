@@ -236,6 +236,7 @@ def compiled_derivatives(p: PlantParams) -> Derivatives:
     crr_mg = m_g * vp.rolling_resistance_coefficient
     aero = 0.5 * vp.air_density_kg_m3 * vp.drag_coefficient * vp.frontal_area_m2
     r_min, r_max, k_f, f_lim = cp.ratio_min, cp.ratio_max, cp.thrust_gain_n, cp.thrust_limit_n
+    di_top = cp.max_ratio_rate_per_s
     b = cp.b
     b_x0, b_inv, b_ys, b_last = b.x0, b.inv_dx, b.ys, b.last  # Table.__call__, inlined below
     kc, ki, kw, k0 = (
@@ -263,6 +264,7 @@ def compiled_derivatives(p: PlantParams) -> Derivatives:
             k = int(x)
             bi = b_ys[b_last] if k >= b_last else b_ys[k] + (b_ys[k + 1] - b_ys[k]) * (x - k)
         di = -bi * w_p * off
+        di = di_top if di > di_top else (-di_top if di < -di_top else di)
         if (ratio >= r_max and di > 0.0) or (ratio <= r_min and di < 0.0):
             di = 0.0
         # eq. (6)
@@ -633,7 +635,7 @@ class Plant:
         # what the shaft gave the wheels: the car's inertia force plus everything resisting it
         wheel_n = self._m_static * accel + road + friction_n
         current = battery.current_a(ocv, r, terminal)
-        fuel_rate = engine.fuel_rate_g_s(pe, t_e, w, t_fric)
+        fuel_rate = engine.fuel_rate_g_s(pe, t_e, w, t_fric, t_e_max)
         return _new_state(
             PlantState,
             (

@@ -94,6 +94,7 @@ _SCALARS = (
     "eta_bw",
     "k_f",
     "f_lim",
+    "di_top",
     "b_x0",
     "b_inv_dx",
     "b_last",
@@ -107,6 +108,10 @@ _SCALARS = (
     "engine_max_w",
     "eta_indicated",
     "lhv_j_g",
+    "pmep_closed_bar",
+    "pmep_open_bar",
+    "light_load_loss",
+    "displacement_l",
     "ool_x0",
     "ool_inv_dx",
     "ool_last",
@@ -196,6 +201,7 @@ N_SCALARS = len(_SCALARS)
     ETA_BW,
     K_F,
     F_LIM,
+    DI_TOP,
     B_X0,
     B_INV_DX,
     B_LAST,
@@ -209,6 +215,10 @@ N_SCALARS = len(_SCALARS)
     ENGINE_MAX_W,
     ETA_IND,
     LHV_J_G,
+    PMEP_CLOSED,
+    PMEP_OPEN,
+    LIGHT_LOSS,
+    DISP_L,
     OOL_X0,
     OOL_INV_DX,
     OOL_LAST,
@@ -318,6 +328,7 @@ def constants(plant: Plant, driver: Any, sensor: Any, integrity: Any, wheel_per_
         "eta_bw": 1.0 / eta_fw,
         "k_f": cp.thrust_gain_n,
         "f_lim": cp.thrust_limit_n,
+        "di_top": cp.max_ratio_rate_per_s,
         "b_x0": b.x0,
         "b_inv_dx": b.inv_dx,
         "b_last": b.last,
@@ -331,6 +342,10 @@ def constants(plant: Plant, driver: Any, sensor: Any, integrity: Any, wheel_per_
         "engine_max_w": pe.max_speed_rpm * RPM,
         "eta_indicated": pe.indicated_efficiency,
         "lhv_j_g": pe.fuel_lhv_mj_kg * 1e3,
+        "pmep_closed_bar": pe.pumping_mep_closed_bar,
+        "pmep_open_bar": pe.pumping_mep_open_bar,
+        "light_load_loss": pe.light_load_efficiency_loss,
+        "displacement_l": pe.displacement_l,
         "ool_x0": ool.x0,
         "ool_inv_dx": ool.inv_dx,
         "ool_last": ool.last,
@@ -488,6 +503,8 @@ def derivatives(c, v, ratio, soc, shaft_t, j, t_m, w_idle, locked, brake_f, i_d,
         b_last = int(c[B_LAST])
         bi = c[ob + b_last] if k >= b_last else c[ob + k] + (c[ob + k + 1] - c[ob + k]) * (x - k)
     di = -bi * w_p * off
+    di_top = c[DI_TOP]
+    di = di_top if di > di_top else (-di_top if di < -di_top else di)
     if (ratio >= c[RATIO_MAX] and di > 0.0) or (ratio <= c[RATIO_MIN] and di < 0.0):
         di = 0.0
     eta = c[ETA_FW] if shaft_t >= 0.0 else c[ETA_BW]
@@ -729,8 +746,18 @@ def plant_step(c, st, scratch, k1, k2):
     wheel_n = c[M_STATIC] * accel + road + friction_n
     disc = ocv * ocv - 4.0 * r * terminal
     current = (ocv - math.sqrt(disc if disc > 0.0 else 0.0)) / (2.0 * r)
-    indicated = (t_e + t_fric) * w
-    fuel_rate = 0.0 if indicated <= 0.0 else indicated / c[ETA_IND] / c[LHV_J_G]
+    # fuel_rate_g_s of hil/plant/engine.py
+    if t_e <= -t_fric:
+        fuel_rate = 0.0
+    else:
+        gross = t_e + t_fric
+        load = gross / (t_e_max + t_fric)
+        load = 1.0 if load > 1.0 else load
+        pmep_pa = 1e5 * (c[PMEP_OPEN] + (c[PMEP_CLOSED] - c[PMEP_OPEN]) * (1.0 - load))
+        unused = 1.0 - load
+        eta = c[ETA_IND] * (1.0 - c[LIGHT_LOSS] * unused * unused)
+        indicated_w = (gross + pmep_pa * c[DISP_L] * 1e-3 / (4.0 * math.pi)) * w
+        fuel_rate = indicated_w / eta / c[LHV_J_G]
     st[0] = t_s + dt
     st[1] = x1
     st[2] = v1

@@ -23,6 +23,7 @@ from hil.errors import HilError
 from hil.faults import KINDS, check_faults, fault_from_spec, parse_faults
 from hil.io.can.codec import DEFAULT_DBC, Codec
 from hil.io.can.signals import SendSchedule, SignalMap
+from hil.io.files.campaign import load_campaign
 from hil.io.files.config import bus_info, load_bench, load_scenario, load_vehicle
 from hil.io.files.schedule import load_schedule
 from hil.io.files.trace import load_trace
@@ -114,6 +115,12 @@ TRACE_SEEDS = [
     PAPER_TRACE.read_bytes(),
 ]
 DBC_SEED = DEFAULT_DBC.read_bytes()
+CAMPAIGNS = [
+    *seeds(*sorted((CONFIGS / "campaigns").glob("*.yaml"))),
+    b"name: sweep\nbench: embedded\nscenarios: [paper_10kw, cycles/udds_*]\nvehicles: [yeo2002_10kw, yeo2002_30kw]\n"
+    b"algorithms: [I, II]\noverrides:\n  plant.motor.max_torque_nm: [50, 100]\n"
+    b"  v1_v2: [{regen.v1_kmh: 5, regen.v2_kmh: 15}]\n  faults: [[], ['pressure_sensor.offset:bar=5@1+1']]\n",
+]
 
 
 # -- in-process: every loader, many examples -------------------------------------------------------------
@@ -154,6 +161,14 @@ def test_scenario_yaml(scratch: Scratch, data: bytes) -> None:
     scenario = user_error_or_ok(lambda: load_scenario(path))
     if scenario is not None:  # what the run reads next: vehicle, schedule, trace, faults against the bench
         user_error_or_ok(lambda: plan(BENCH, scenario, d))  # type: ignore[arg-type]
+
+
+@IN_PROCESS
+@given(data=_yaml_of(CAMPAIGNS))
+def test_campaign_yaml(scratch: Scratch, data: bytes) -> None:
+    path = scratch() / "campaign.yaml"
+    path.write_bytes(data)
+    user_error_or_ok(lambda: load_campaign(path))
 
 
 @IN_PROCESS

@@ -123,10 +123,27 @@ def test_engine_maps(car10):
     t_f = engine.friction_torque_nm(ep, w2000)
     assert 5.0 < t_f < 25.0
     assert engine.brake_torque_nm(ep, 50.0, w2000, ep.curve(w2000), t_f, fuelled=False) == -t_f
-    assert engine.fuel_rate_g_s(ep, -t_f, w2000, t_f) == 0.0
-    # Willans line: fuel power = (brake + friction power) / eta_i
-    fuel = engine.fuel_rate_g_s(ep, 80.0, w2000, t_f)
-    assert fuel == pytest.approx((80.0 + t_f) * w2000 / 0.38 / 43e3)
+    full = ep.curve(w2000)
+    assert engine.fuel_rate_g_s(ep, -t_f, w2000, t_f, full) == 0.0
+    # at full load the throttle is wide open: brake, friction and exhaust back pressure over eta_i
+    pump_wot = 0.15e5 * 1.6e-3 / (4 * math.pi)
+    fuel = engine.fuel_rate_g_s(ep, full, w2000, t_f, full)
+    assert fuel == pytest.approx((full + t_f + pump_wot) * w2000 / 0.38 / 43e3)
+    # the figures a warm 1.6 l port-injected petrol engine of the era shows (docs/model.md#engine)
+    w_idle = ep.idle_speed_rpm * engine.RPM
+    idle = engine.fuel_rate_g_s(ep, 0.0, w_idle, engine.friction_torque_nm(ep, w_idle), ep.curve(w_idle))
+    assert 0.5 < idle * 3600 / 745 < 0.8  # l/h of gasoline (745 g/l)
+
+    def bsfc(rpm: float, bmep_bar: float) -> float:  # g/kWh
+        w = rpm * engine.RPM
+        t = bmep_bar * 1e5 * 1.6e-3 / (4 * math.pi)
+        return engine.fuel_rate_g_s(ep, t, w, engine.friction_torque_nm(ep, w), ep.curve(w)) / (t * w / 3.6e6)
+
+    grid = [(r, b / 4) for r in range(1000, 6001, 250) for b in range(4, 48)]
+    best = min(bsfc(r, b) for r, b in grid if b * 1e5 * 1.6e-3 / (4 * math.pi) <= ep.curve(r * engine.RPM))
+    assert 240.0 <= best <= 260.0
+    assert 400.0 < bsfc(1200, 1.9) < 480.0  # light load: throttled, slow combustion
+    assert bsfc(2000, 1.0) > bsfc(2000, 4.0) > bsfc(2000, 8.0)  # better as the throttle opens
     # full-load limit and rev limiter
     # (the curve is resampled onto a uniform grid: corners of the table are cut by < 0.01 N m)
     assert engine.brake_torque_nm(ep, 500.0, w2000, ep.curve(w2000), t_f, True) == pytest.approx(126.0, abs=0.01)
