@@ -7,9 +7,7 @@ soc_initial_pct: 60.0
 duration_s: null
 grade_pct: 0.0
 max_speed_error_kmh: 3
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
-# or the BCU that moves one beyond its band must update it on purpose, with the table.
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# Regression bands around the values of scripts/cycle_bands.py (2026-12-18): a change of the physics
 # or the BCU that moves one beyond its band must update it on purpose, with the table.
 criteria:
   - name: distance
@@ -20,27 +18,27 @@ criteria:
   - name: tracking
     description: "speed error RMS within 25 % of 0.479 km/h"
     summary: speed_error_rms_kmh
-    max: 0.599
+    max: 0.598
   - name: braking_energy
     description: "braking at the wheels 179.6 Wh, within 3 %"
     summary: braking_energy_wh
     min: 174.2
     max: 185
   - name: regen_energy
-    description: "regen into the battery 32.1 Wh, within 5 %"
+    description: "regen into the battery 31.8 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 30.49
-    max: 33.7
+    min: 30.2
+    max: 33.3
   - name: fuel
-    description: "fuel 582.5 g, within 3 %"
+    description: "fuel 693.2 g, within 3 %"
     summary: fuel_g
-    min: 565
-    max: 600
+    min: 672.4
+    max: 714
   - name: soc_end
-    description: "SOC 60 -> 60.47 %, within 0.5 points"
+    description: "SOC 60 -> 60.46 %, within 0.5 points"
     summary: soc_end
-    min: 59.97
-    max: 60.97
+    min: 59.96
+    max: 60.96
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm

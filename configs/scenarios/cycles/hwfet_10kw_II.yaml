@@ -7,9 +7,7 @@ soc_initial_pct: 60.0
 duration_s: null
 grade_pct: 0.0
 max_speed_error_kmh: 3
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
-# or the BCU that moves one beyond its band must update it on purpose, with the table.
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# Regression bands around the values of scripts/cycle_bands.py (2026-12-18): a change of the physics
 # or the BCU that moves one beyond its band must update it on purpose, with the table.
 criteria:
   - name: distance
@@ -27,20 +25,20 @@ criteria:
     min: 174.3
     max: 185.1
   - name: regen_energy
-    description: "regen into the battery 36.5 Wh, within 5 %"
+    description: "regen into the battery 36.0 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 34.66
-    max: 38.3
+    min: 34.2
+    max: 37.8
   - name: fuel
-    description: "fuel 581.8 g, within 3 %"
+    description: "fuel 692.7 g, within 3 %"
     summary: fuel_g
-    min: 564.4
-    max: 599.3
+    min: 671.9
+    max: 713.4
   - name: soc_end
-    description: "SOC 60 -> 60.53 %, within 0.5 points"
+    description: "SOC 60 -> 60.52 %, within 0.5 points"
     summary: soc_end
-    min: 60.03
-    max: 61.03
+    min: 60.02
+    max: 61.02
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm

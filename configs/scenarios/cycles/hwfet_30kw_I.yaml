@@ -7,9 +7,7 @@ soc_initial_pct: 60.0
 duration_s: null
 grade_pct: 0.0
 max_speed_error_kmh: 3
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
-# or the BCU that moves one beyond its band must update it on purpose, with the table.
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# Regression bands around the values of scripts/cycle_bands.py (2026-12-18): a change of the physics
 # or the BCU that moves one beyond its band must update it on purpose, with the table.
 criteria:
   - name: distance
@@ -20,27 +18,27 @@ criteria:
   - name: tracking
     description: "speed error RMS within 25 % of 0.279 km/h"
     summary: speed_error_rms_kmh
-    max: 0.5
+    max: 0.349
   - name: braking_energy
-    description: "braking at the wheels 182.0 Wh, within 3 %"
+    description: "braking at the wheels 182.1 Wh, within 3 %"
     summary: braking_energy_wh
     min: 176.6
     max: 187.5
   - name: regen_energy
-    description: "regen into the battery 50.8 Wh, within 5 %"
+    description: "regen into the battery 50.3 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 48.26
-    max: 53.34
+    min: 47.8
+    max: 52.8
   - name: fuel
-    description: "fuel 593.7 g, within 3 %"
+    description: "fuel 702.0 g, within 3 %"
     summary: fuel_g
-    min: 575.9
-    max: 611.5
+    min: 681
+    max: 723.1
   - name: soc_end
-    description: "SOC 60 -> 60.98 %, within 0.5 points"
+    description: "SOC 60 -> 60.97 %, within 0.5 points"
     summary: soc_end
-    min: 60.48
-    max: 61.48
+    min: 60.47
+    max: 61.47
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm

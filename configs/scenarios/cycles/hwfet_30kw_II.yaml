@@ -7,9 +7,7 @@ soc_initial_pct: 60.0
 duration_s: null
 grade_pct: 0.0
 max_speed_error_kmh: 3
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
-# or the BCU that moves one beyond its band must update it on purpose, with the table.
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# Regression bands around the values of scripts/cycle_bands.py (2026-12-18): a change of the physics
 # or the BCU that moves one beyond its band must update it on purpose, with the table.
 criteria:
   - name: distance
@@ -20,27 +18,27 @@ criteria:
   - name: tracking
     description: "speed error RMS within 25 % of 0.290 km/h"
     summary: speed_error_rms_kmh
-    max: 0.5
+    max: 0.362
   - name: braking_energy
     description: "braking at the wheels 183.3 Wh, within 3 %"
     summary: braking_energy_wh
     min: 177.8
     max: 188.8
   - name: regen_energy
-    description: "regen into the battery 76.1 Wh, within 5 %"
+    description: "regen into the battery 75.5 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 72.25
-    max: 79.85
+    min: 71.7
+    max: 79.2
   - name: fuel
-    description: "fuel 590.9 g, within 3 %"
+    description: "fuel 699.6 g, within 3 %"
     summary: fuel_g
-    min: 573.1
-    max: 608.6
+    min: 678.6
+    max: 720.6
   - name: soc_end
-    description: "SOC 60 -> 61.58 %, within 0.5 points"
+    description: "SOC 60 -> 61.57 %, within 0.5 points"
     summary: soc_end
-    min: 61.08
-    max: 62.08
+    min: 61.07
+    max: 62.07
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm

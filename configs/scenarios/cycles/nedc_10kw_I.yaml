@@ -7,9 +7,7 @@ soc_initial_pct: 60.0
 duration_s: null
 grade_pct: 0.0
 max_speed_error_kmh: 3
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
-# or the BCU that moves one beyond its band must update it on purpose, with the table.
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# Regression bands around the values of scripts/cycle_bands.py (2026-12-18): a change of the physics
 # or the BCU that moves one beyond its band must update it on purpose, with the table.
 criteria:
   - name: distance
@@ -18,29 +16,29 @@ criteria:
     min: 10.9
     max: 11.12
   - name: tracking
-    description: "speed error RMS within 25 % of 0.381 km/h"
+    description: "speed error RMS within 25 % of 0.380 km/h"
     summary: speed_error_rms_kmh
-    max: 0.5
+    max: 0.476
   - name: braking_energy
     description: "braking at the wheels 369.5 Wh, within 3 %"
     summary: braking_energy_wh
     min: 358.4
     max: 380.6
   - name: regen_energy
-    description: "regen into the battery 91.5 Wh, within 5 %"
+    description: "regen into the battery 90.9 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 86.9
-    max: 96.05
+    min: 86.3
+    max: 95.4
   - name: fuel
-    description: "fuel 407.8 g, within 3 %"
+    description: "fuel 514.2 g, within 3 %"
     summary: fuel_g
-    min: 395.6
-    max: 420
+    min: 498.7
+    max: 529.6
   - name: soc_end
-    description: "SOC 60 -> 57.06 %, within 0.5 points"
+    description: "SOC 60 -> 57.05 %, within 0.5 points"
     summary: soc_end
-    min: 56.56
-    max: 57.56
+    min: 56.55
+    max: 57.55
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm

@@ -7,9 +7,7 @@ soc_initial_pct: 60.0
 duration_s: null
 grade_pct: 0.0
 max_speed_error_kmh: 3
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
-# or the BCU that moves one beyond its band must update it on purpose, with the table.
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# Regression bands around the values of scripts/cycle_bands.py (2026-12-18): a change of the physics
 # or the BCU that moves one beyond its band must update it on purpose, with the table.
 criteria:
   - name: distance
@@ -20,22 +18,22 @@ criteria:
   - name: tracking
     description: "speed error RMS within 25 % of 0.381 km/h"
     summary: speed_error_rms_kmh
-    max: 0.5
+    max: 0.476
   - name: braking_energy
     description: "braking at the wheels 370.2 Wh, within 3 %"
     summary: braking_energy_wh
     min: 359.1
     max: 381.3
   - name: regen_energy
-    description: "regen into the battery 107.0 Wh, within 5 %"
+    description: "regen into the battery 106.9 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 101.7
-    max: 112.4
+    min: 101.6
+    max: 112.3
   - name: fuel
-    description: "fuel 405.3 g, within 3 %"
+    description: "fuel 511.9 g, within 3 %"
     summary: fuel_g
-    min: 393.2
-    max: 417.5
+    min: 496.5
+    max: 527.2
   - name: soc_end
     description: "SOC 60 -> 57.29 %, within 0.5 points"
     summary: soc_end

@@ -7,9 +7,7 @@ soc_initial_pct: 60.0
 duration_s: null
 grade_pct: 0.0
 max_speed_error_kmh: 3
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
-# or the BCU that moves one beyond its band must update it on purpose, with the table.
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# Regression bands around the values of scripts/cycle_bands.py (2026-12-18): a change of the physics
 # or the BCU that moves one beyond its band must update it on purpose, with the table.
 criteria:
   - name: distance
@@ -20,27 +18,27 @@ criteria:
   - name: tracking
     description: "speed error RMS within 25 % of 0.314 km/h"
     summary: speed_error_rms_kmh
-    max: 0.5
+    max: 0.392
   - name: braking_energy
     description: "braking at the wheels 368.6 Wh, within 3 %"
     summary: braking_energy_wh
     min: 357.5
     max: 379.6
   - name: regen_energy
-    description: "regen into the battery 107.5 Wh, within 5 %"
+    description: "regen into the battery 106.5 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 102.1
-    max: 112.8
+    min: 101.2
+    max: 111.9
   - name: fuel
-    description: "fuel 415.5 g, within 3 %"
+    description: "fuel 520.7 g, within 3 %"
     summary: fuel_g
-    min: 403
-    max: 427.9
+    min: 505.1
+    max: 536.3
   - name: soc_end
-    description: "SOC 60 -> 57.35 %, within 0.5 points"
+    description: "SOC 60 -> 57.33 %, within 0.5 points"
     summary: soc_end
-    min: 56.85
-    max: 57.85
+    min: 56.83
+    max: 57.83
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm

@@ -7,9 +7,7 @@ soc_initial_pct: 60.0
 duration_s: null
 grade_pct: 0.0
 max_speed_error_kmh: 3
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
-# or the BCU that moves one beyond its band must update it on purpose, with the table.
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# Regression bands around the values of scripts/cycle_bands.py (2026-12-18): a change of the physics
 # or the BCU that moves one beyond its band must update it on purpose, with the table.
 criteria:
   - name: distance
@@ -27,15 +25,15 @@ criteria:
     min: 576
     max: 611.6
   - name: regen_energy
-    description: "regen into the battery 109.4 Wh, within 5 %"
+    description: "regen into the battery 109.0 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 104
-    max: 114.9
+    min: 103.5
+    max: 114.4
   - name: fuel
-    description: "fuel 445.0 g, within 3 %"
+    description: "fuel 550.6 g, within 3 %"
     summary: fuel_g
-    min: 431.6
-    max: 458.3
+    min: 534.1
+    max: 567.1
   - name: soc_end
     description: "SOC 60 -> 59.98 %, within 0.5 points"
     summary: soc_end

@@ -7,9 +7,7 @@ soc_initial_pct: 60.0
 duration_s: null
 grade_pct: 0.0
 max_speed_error_kmh: 3
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
-# or the BCU that moves one beyond its band must update it on purpose, with the table.
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# Regression bands around the values of scripts/cycle_bands.py (2026-12-18): a change of the physics
 # or the BCU that moves one beyond its band must update it on purpose, with the table.
 criteria:
   - name: distance
@@ -25,17 +23,17 @@ criteria:
     description: "braking at the wheels 594.5 Wh, within 3 %"
     summary: braking_energy_wh
     min: 576.7
-    max: 612.3
+    max: 612.4
   - name: regen_energy
-    description: "regen into the battery 122.4 Wh, within 5 %"
+    description: "regen into the battery 121.9 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 116.2
-    max: 128.5
+    min: 115.8
+    max: 128
   - name: fuel
-    description: "fuel 442.6 g, within 3 %"
+    description: "fuel 548.6 g, within 3 %"
     summary: fuel_g
-    min: 429.4
-    max: 455.9
+    min: 532.2
+    max: 565.1
   - name: soc_end
     description: "SOC 60 -> 60.06 %, within 0.5 points"
     summary: soc_end

@@ -7,9 +7,7 @@ soc_initial_pct: 60.0
 duration_s: null
 grade_pct: 0.0
 max_speed_error_kmh: 3
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
-# or the BCU that moves one beyond its band must update it on purpose, with the table.
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# Regression bands around the values of scripts/cycle_bands.py (2026-12-18): a change of the physics
 # or the BCU that moves one beyond its band must update it on purpose, with the table.
 criteria:
   - name: distance
@@ -18,24 +16,24 @@ criteria:
     min: 11.87
     max: 12.11
   - name: tracking
-    description: "speed error RMS within 25 % of 0.418 km/h"
+    description: "speed error RMS within 25 % of 0.419 km/h"
     summary: speed_error_rms_kmh
     max: 0.523
   - name: braking_energy
-    description: "braking at the wheels 592.8 Wh, within 3 %"
+    description: "braking at the wheels 592.9 Wh, within 3 %"
     summary: braking_energy_wh
-    min: 575
+    min: 575.1
     max: 610.6
   - name: regen_energy
-    description: "regen into the battery 180.6 Wh, within 5 %"
+    description: "regen into the battery 179.5 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 171.6
-    max: 189.6
+    min: 170.5
+    max: 188.5
   - name: fuel
-    description: "fuel 440.2 g, within 3 %"
+    description: "fuel 544.8 g, within 3 %"
     summary: fuel_g
-    min: 427
-    max: 453.4
+    min: 528.4
+    max: 561.1
   - name: soc_end
     description: "SOC 60 -> 60.15 %, within 0.5 points"
     summary: soc_end

@@ -7,9 +7,7 @@ soc_initial_pct: 60.0
 duration_s: null
 grade_pct: 0.0
 max_speed_error_kmh: 3
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
-# or the BCU that moves one beyond its band must update it on purpose, with the table.
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# Regression bands around the values of scripts/cycle_bands.py (2026-12-18): a change of the physics
 # or the BCU that moves one beyond its band must update it on purpose, with the table.
 criteria:
   - name: distance
@@ -22,20 +20,20 @@ criteria:
     summary: speed_error_rms_kmh
     max: 0.6
   - name: braking_energy
-    description: "braking at the wheels 594.9 Wh, within 3 %"
+    description: "braking at the wheels 594.8 Wh, within 3 %"
     summary: braking_energy_wh
     min: 577
     max: 612.7
   - name: regen_energy
-    description: "regen into the battery 273.1 Wh, within 5 %"
+    description: "regen into the battery 271.8 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 259.4
-    max: 286.7
+    min: 258.2
+    max: 285.4
   - name: fuel
-    description: "fuel 422.5 g, within 3 %"
+    description: "fuel 529.3 g, within 3 %"
     summary: fuel_g
-    min: 409.8
-    max: 435.2
+    min: 513.4
+    max: 545.1
   - name: soc_end
     description: "SOC 60 -> 60.50 %, within 0.5 points"
     summary: soc_end

@@ -7,9 +7,7 @@ soc_initial_pct: 60.0
 duration_s: null
 grade_pct: 0.0
 max_speed_error_kmh: 7
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
-# or the BCU that moves one beyond its band must update it on purpose, with the table.
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# Regression bands around the values of scripts/cycle_bands.py (2026-12-18): a change of the physics
 # or the BCU that moves one beyond its band must update it on purpose, with the table.
 criteria:
   - name: distance
@@ -18,29 +16,29 @@ criteria:
     min: 12.76
     max: 13.02
   - name: tracking
-    description: "speed error RMS within 25 % of 0.871 km/h"
+    description: "speed error RMS within 25 % of 0.852 km/h"
     summary: speed_error_rms_kmh
-    max: 1.09
+    max: 1.065
   - name: braking_energy
-    description: "braking at the wheels 597.0 Wh, within 3 %"
+    description: "braking at the wheels 595.4 Wh, within 3 %"
     summary: braking_energy_wh
-    min: 579.1
-    max: 614.9
+    min: 577.5
+    max: 613.2
   - name: regen_energy
-    description: "regen into the battery 89.2 Wh, within 5 %"
+    description: "regen into the battery 88.9 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 84.75
-    max: 93.68
+    min: 84.4
+    max: 93.3
   - name: fuel
-    description: "fuel 672.3 g, within 3 %"
+    description: "fuel 744.4 g, within 3 %"
     summary: fuel_g
-    min: 652.1
-    max: 692.5
+    min: 722.1
+    max: 766.8
   - name: soc_end
-    description: "SOC 60 -> 57.52 %, within 0.5 points"
+    description: "SOC 60 -> 57.47 %, within 0.5 points"
     summary: soc_end
-    min: 57.02
-    max: 58.02
+    min: 56.97
+    max: 57.97
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm

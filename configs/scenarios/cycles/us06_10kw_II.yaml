@@ -7,9 +7,7 @@ soc_initial_pct: 60.0
 duration_s: null
 grade_pct: 0.0
 max_speed_error_kmh: 7
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
-# or the BCU that moves one beyond its band must update it on purpose, with the table.
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# Regression bands around the values of scripts/cycle_bands.py (2026-12-18): a change of the physics
 # or the BCU that moves one beyond its band must update it on purpose, with the table.
 criteria:
   - name: distance
@@ -18,29 +16,29 @@ criteria:
     min: 12.76
     max: 13.02
   - name: tracking
-    description: "speed error RMS within 25 % of 0.868 km/h"
+    description: "speed error RMS within 25 % of 0.849 km/h"
     summary: speed_error_rms_kmh
-    max: 1.08
+    max: 1.061
   - name: braking_energy
-    description: "braking at the wheels 598.1 Wh, within 3 %"
+    description: "braking at the wheels 596.4 Wh, within 3 %"
     summary: braking_energy_wh
-    min: 580.1
-    max: 616
+    min: 578.5
+    max: 614.3
   - name: regen_energy
-    description: "regen into the battery 95.9 Wh, within 5 %"
+    description: "regen into the battery 95.6 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 91.08
-    max: 100.7
+    min: 90.8
+    max: 100.3
   - name: fuel
-    description: "fuel 671.4 g, within 3 %"
+    description: "fuel 743.7 g, within 3 %"
     summary: fuel_g
-    min: 651.3
-    max: 691.5
+    min: 721.4
+    max: 766
   - name: soc_end
-    description: "SOC 60 -> 57.60 %, within 0.5 points"
+    description: "SOC 60 -> 57.55 %, within 0.5 points"
     summary: soc_end
-    min: 57.1
-    max: 58.1
+    min: 57.05
+    max: 58.05
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm

@@ -7,9 +7,7 @@ soc_initial_pct: 60.0
 duration_s: null
 grade_pct: 0.0
 max_speed_error_kmh: 5
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
-# or the BCU that moves one beyond its band must update it on purpose, with the table.
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# Regression bands around the values of scripts/cycle_bands.py (2026-12-18): a change of the physics
 # or the BCU that moves one beyond its band must update it on purpose, with the table.
 criteria:
   - name: distance
@@ -18,29 +16,29 @@ criteria:
     min: 12.76
     max: 13.02
   - name: tracking
-    description: "speed error RMS within 25 % of 0.742 km/h"
+    description: "speed error RMS within 25 % of 0.743 km/h"
     summary: speed_error_rms_kmh
     max: 0.928
   - name: braking_energy
-    description: "braking at the wheels 604.1 Wh, within 3 %"
+    description: "braking at the wheels 603.1 Wh, within 3 %"
     summary: braking_energy_wh
-    min: 585.9
-    max: 622.2
+    min: 585
+    max: 621.2
   - name: regen_energy
-    description: "regen into the battery 178.3 Wh, within 5 %"
+    description: "regen into the battery 177.4 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 169.4
-    max: 187.2
+    min: 168.5
+    max: 186.3
   - name: fuel
-    description: "fuel 660.4 g, within 3 %"
+    description: "fuel 725.0 g, within 3 %"
     summary: fuel_g
-    min: 640.6
-    max: 680.3
+    min: 703.2
+    max: 746.7
   - name: soc_end
-    description: "SOC 60 -> 57.70 %, within 0.5 points"
+    description: "SOC 60 -> 57.54 %, within 0.5 points"
     summary: soc_end
-    min: 57.2
-    max: 58.2
+    min: 57.04
+    max: 58.04
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm

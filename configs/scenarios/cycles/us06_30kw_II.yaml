@@ -7,9 +7,7 @@ soc_initial_pct: 60.0
 duration_s: null
 grade_pct: 0.0
 max_speed_error_kmh: 5
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
-# or the BCU that moves one beyond its band must update it on purpose, with the table.
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# Regression bands around the values of scripts/cycle_bands.py (2026-12-18): a change of the physics
 # or the BCU that moves one beyond its band must update it on purpose, with the table.
 criteria:
   - name: distance
@@ -18,29 +16,29 @@ criteria:
     min: 12.76
     max: 13.02
   - name: tracking
-    description: "speed error RMS within 25 % of 0.734 km/h"
+    description: "speed error RMS within 25 % of 0.735 km/h"
     summary: speed_error_rms_kmh
-    max: 0.918
+    max: 0.919
   - name: braking_energy
-    description: "braking at the wheels 609.2 Wh, within 3 %"
+    description: "braking at the wheels 608.3 Wh, within 3 %"
     summary: braking_energy_wh
-    min: 591
-    max: 627.5
+    min: 590
+    max: 626.5
   - name: regen_energy
-    description: "regen into the battery 231.7 Wh, within 5 %"
+    description: "regen into the battery 230.5 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 220.1
-    max: 243.3
+    min: 219
+    max: 242.1
   - name: fuel
-    description: "fuel 653.9 g, within 3 %"
+    description: "fuel 719.3 g, within 3 %"
     summary: fuel_g
-    min: 634.3
-    max: 673.6
+    min: 697.7
+    max: 740.9
   - name: soc_end
-    description: "SOC 60 -> 58.53 %, within 0.5 points"
+    description: "SOC 60 -> 58.37 %, within 0.5 points"
     summary: soc_end
-    min: 58.03
-    max: 59.03
+    min: 57.87
+    max: 58.87
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm

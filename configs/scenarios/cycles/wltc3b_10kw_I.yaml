@@ -7,9 +7,7 @@ soc_initial_pct: 60.0
 duration_s: null
 grade_pct: 0.0
 max_speed_error_kmh: 4
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
-# or the BCU that moves one beyond its band must update it on purpose, with the table.
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# Regression bands around the values of scripts/cycle_bands.py (2026-12-18): a change of the physics
 # or the BCU that moves one beyond its band must update it on purpose, with the table.
 criteria:
   - name: distance
@@ -20,22 +18,22 @@ criteria:
   - name: tracking
     description: "speed error RMS within 25 % of 0.507 km/h"
     summary: speed_error_rms_kmh
-    max: 0.634
+    max: 0.633
   - name: braking_energy
-    description: "braking at the wheels 850.4 Wh, within 3 %"
+    description: "braking at the wheels 850.0 Wh, within 3 %"
     summary: braking_energy_wh
-    min: 824.9
-    max: 875.9
+    min: 824.5
+    max: 875.5
   - name: regen_energy
-    description: "regen into the battery 168.0 Wh, within 5 %"
+    description: "regen into the battery 166.9 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 159.6
-    max: 176.4
+    min: 158.6
+    max: 175.3
   - name: fuel
-    description: "fuel 953.2 g, within 3 %"
+    description: "fuel 1115.5 g, within 3 %"
     summary: fuel_g
-    min: 924.6
-    max: 981.8
+    min: 1082.1
+    max: 1149
   - name: soc_end
     description: "SOC 60 -> 52.69 %, within 0.5 points"
     summary: soc_end

@@ -7,9 +7,7 @@ soc_initial_pct: 60.0
 duration_s: null
 grade_pct: 0.0
 max_speed_error_kmh: 4
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
-# or the BCU that moves one beyond its band must update it on purpose, with the table.
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# Regression bands around the values of scripts/cycle_bands.py (2026-12-18): a change of the physics
 # or the BCU that moves one beyond its band must update it on purpose, with the table.
 criteria:
   - name: distance
@@ -22,25 +20,25 @@ criteria:
     summary: speed_error_rms_kmh
     max: 0.63
   - name: braking_energy
-    description: "braking at the wheels 851.4 Wh, within 3 %"
+    description: "braking at the wheels 851.0 Wh, within 3 %"
     summary: braking_energy_wh
-    min: 825.8
-    max: 876.9
+    min: 825.5
+    max: 876.5
   - name: regen_energy
-    description: "regen into the battery 197.2 Wh, within 5 %"
+    description: "regen into the battery 195.8 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 187.4
-    max: 207.1
+    min: 186
+    max: 205.6
   - name: fuel
-    description: "fuel 949.3 g, within 3 %"
+    description: "fuel 1112.4 g, within 3 %"
     summary: fuel_g
-    min: 920.8
-    max: 977.8
+    min: 1079.1
+    max: 1145.8
   - name: soc_end
-    description: "SOC 60 -> 53.25 %, within 0.5 points"
+    description: "SOC 60 -> 53.24 %, within 0.5 points"
     summary: soc_end
-    min: 52.75
-    max: 53.75
+    min: 52.74
+    max: 53.74
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm

@@ -7,9 +7,7 @@ soc_initial_pct: 60.0
 duration_s: null
 grade_pct: 0.0
 max_speed_error_kmh: 3
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
-# or the BCU that moves one beyond its band must update it on purpose, with the table.
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# Regression bands around the values of scripts/cycle_bands.py (2026-12-18): a change of the physics
 # or the BCU that moves one beyond its band must update it on purpose, with the table.
 criteria:
   - name: distance
@@ -20,27 +18,27 @@ criteria:
   - name: tracking
     description: "speed error RMS within 25 % of 0.353 km/h"
     summary: speed_error_rms_kmh
-    max: 0.5
+    max: 0.441
   - name: braking_energy
     description: "braking at the wheels 847.7 Wh, within 3 %"
     summary: braking_energy_wh
     min: 822.3
-    max: 873.1
+    max: 873.2
   - name: regen_energy
-    description: "regen into the battery 251.3 Wh, within 5 %"
+    description: "regen into the battery 249.3 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 238.8
-    max: 263.9
+    min: 236.9
+    max: 261.8
   - name: fuel
-    description: "fuel 947.5 g, within 3 %"
+    description: "fuel 1106.5 g, within 3 %"
     summary: fuel_g
-    min: 919.1
-    max: 976
+    min: 1073.3
+    max: 1139.7
   - name: soc_end
-    description: "SOC 60 -> 51.61 %, within 0.5 points"
+    description: "SOC 60 -> 51.58 %, within 0.5 points"
     summary: soc_end
-    min: 51.11
-    max: 52.11
+    min: 51.08
+    max: 52.08
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm

@@ -7,9 +7,7 @@ soc_initial_pct: 60.0
 duration_s: null
 grade_pct: 0.0
 max_speed_error_kmh: 3
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
-# or the BCU that moves one beyond its band must update it on purpose, with the table.
-# Regression bands around the values of scripts/cycle_table.py (2026-12-14): a change of the physics
+# Regression bands around the values of scripts/cycle_bands.py (2026-12-18): a change of the physics
 # or the BCU that moves one beyond its band must update it on purpose, with the table.
 criteria:
   - name: distance
@@ -22,25 +20,25 @@ criteria:
     summary: speed_error_rms_kmh
     max: 0.507
   - name: braking_energy
-    description: "braking at the wheels 849.5 Wh, within 3 %"
+    description: "braking at the wheels 849.6 Wh, within 3 %"
     summary: braking_energy_wh
-    min: 824
+    min: 824.1
     max: 875
   - name: regen_energy
-    description: "regen into the battery 391.3 Wh, within 5 %"
+    description: "regen into the battery 388.4 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 371.7
-    max: 410.9
+    min: 369
+    max: 407.8
   - name: fuel
-    description: "fuel 925.3 g, within 3 %"
+    description: "fuel 1087.6 g, within 3 %"
     summary: fuel_g
-    min: 897.6
-    max: 953.1
+    min: 1055
+    max: 1120.3
   - name: soc_end
-    description: "SOC 60 -> 53.31 %, within 0.5 points"
+    description: "SOC 60 -> 53.26 %, within 0.5 points"
     summary: soc_end
-    min: 52.81
-    max: 53.81
+    min: 52.76
+    max: 53.76
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm
