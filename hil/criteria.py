@@ -115,6 +115,9 @@ RANGES: dict[str, Range] = {
     "braking_demand_nm": Range(0, INF, "N m", "the driver's braking, never negative"),
     "braking_deficit_nm": Range(-INF, INF, "N m", "signed: the car may get more than the demand"),
     # -- summary.json (fuel_g is both: the same quantity)
+    "fuel_soc_corrected_g": Range(-INF, INF, "g", "signed: a battery charged from fuel can correct it below 0"),
+    "battery_energy_change_wh": Range(-INF, INF, "Wh", "signed: stored (> 0) or drawn from the cells"),
+    "net_energy_change_pct": Range(-INF, INF, "%", "signed, of the fuel's energy (SAE J1711)"),
     "duration_s": Range(0, INF, "s", "the simulated time the scenario ran", in_run=True),
     "distance_km": Range(0, INF, "km", "travelled, never negative"),
     "traction_energy_wh": Range(0, INF, "Wh", "energy summed from positive work only"),

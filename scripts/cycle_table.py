@@ -25,18 +25,20 @@ def table(summaries: dict[str, dict]) -> str:
     """A row a run (by its scenario's name, cycle_car_algorithm), in the order of ORDER."""
     rows = [
         "| cycle | motor | algorithm | distance [km] | braking at the wheels [Wh] | regen into the battery [Wh] "
-        "| recovered [%] | SOC change [%] | fuel [g] | fuel [l/100 km] | speed error RMS / max [km/h] | verdict |",
-        "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
+        "| recovered [%] | SOC change [%] | net energy change [%] | fuel [g] | fuel [l/100 km] "
+        "| SOC-corrected fuel [l/100 km] | speed error RMS / max [km/h] | verdict |",
+        "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
     ]
     for name in sorted(summaries, key=lambda n: (ORDER.index(n.split("_")[0]), n)):
         s = summaries[name]
         cycle, car, alg = name.split("_")
         share = 100.0 * s["regen_energy_wh"] / s["braking_energy_wh"] if s["braking_energy_wh"] > 0 else 0.0
-        litres = s["fuel_g"] / 745.0 / (s["distance_km"] / 100.0)  # gasoline, 745 g/l
+        per_100km = 1.0 / 745.0 / (s["distance_km"] / 100.0)  # gasoline, 745 g/l
         rows.append(
             f"| {cycle.upper()} | {car[:2]} kW | {alg} | {s['distance_km']:.2f} | {s['braking_energy_wh']:.0f} "
             f"| {s['regen_energy_wh']:.0f} | {share:.1f} | {s['soc_end'] - s['soc_start']:+.2f} "
-            f"| {s['fuel_g']:.0f} | {litres:.2f} | {s['speed_error_rms_kmh']:.2f} / "
+            f"| {s['net_energy_change_pct']:+.2f} | {s['fuel_g']:.0f} | {s['fuel_g'] * per_100km:.2f} "
+            f"| {s['fuel_soc_corrected_g'] * per_100km:.2f} | {s['speed_error_rms_kmh']:.2f} / "
             f"{s['speed_error_max_kmh']:.2f} | {s['verdict']} |"
         )
     return "\n".join(rows)

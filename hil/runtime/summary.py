@@ -33,6 +33,27 @@ def energy(s: PlantState) -> dict[str, float]:
     }
 
 
+# SOC-corrected fuel (docs/model.md#soc-corrected-fuel): the battery's net energy change valued at the fuel
+# it takes to make it: the engine near its operating line (250 g/kWh, the map's 244-258), through the motor
+# generating (0.90) and the cells' charge (0.95)
+CORRECTION_BSFC_G_PER_WH = 0.250
+CORRECTION_CHAIN_EFFICIENCY = 0.90 * 0.95
+FUEL_PER_STORED_WH_G = CORRECTION_BSFC_G_PER_WH / CORRECTION_CHAIN_EFFICIENCY
+J1711_NEC_LIMIT_PCT = 1.0  # SAE J1711: a net energy change below 1 % of the fuel energy needs no correction
+
+
+def soc_corrected(s: PlantState, fuel_lhv_mj_kg: float) -> dict[str, float]:
+    """The battery's net energy change (stored in the cells, Wh), its share of the fuel's energy (SAE
+    J1711's net energy change, %), and the fuel with that change valued as fuel (g)."""
+    stored_wh = -s.battery_cell_j / WH
+    fuel_wh = s.fuel_g * fuel_lhv_mj_kg * 1e3 / WH
+    return {
+        "battery_energy_change_wh": stored_wh,
+        "net_energy_change_pct": 100.0 * stored_wh / fuel_wh if fuel_wh > 0.0 else 0.0,
+        "fuel_soc_corrected_g": s.fuel_g - FUEL_PER_STORED_WH_G * stored_wh,
+    }
+
+
 def summarize(
     core: BenchCore,
     scenario: ScenarioConfig | None,
@@ -102,6 +123,8 @@ def summarize(
         "regen_energy_wh": e["regen_energy_wh"],
         "friction_energy_wh": e["friction_energy_wh"],
         "fuel_g": e["fuel_g"],
+        **soc_corrected(core.state, core.vehicle.plant.engine.fuel_lhv_mj_kg),
+        "fuel_correction_g_per_wh": FUEL_PER_STORED_WH_G,
         "soc_start": soc_start,
         "soc_end": e["soc_end"],
         "speed_error_rms_kmh": core.tracking.rms_kmh,

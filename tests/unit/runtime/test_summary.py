@@ -9,7 +9,7 @@ import pytest
 from hil.criteria import RunData, parse_criteria
 from hil.io.record.schema import COLUMNS, SUMMARY_KEYS
 from hil.plant.plant import Plant
-from hil.runtime.summary import energy, judge, scenario_rows
+from hil.runtime.summary import energy, judge, scenario_rows, soc_corrected
 
 CRITERIA = parse_criteria(
     [
@@ -52,6 +52,19 @@ def test_energy_of_a_plant_state_in_its_units(car10):
             "soc_end": 61.0,
         }
     )
+
+
+def test_soc_corrected_fuel_values_the_battery_change_as_fuel(car10):
+    """10 Wh stored in the cells cost 0.25 g/kWh-engine fuel through the motor (0.90) and the cells (0.95):
+    2.92 g; 100 g of gasoline (43 MJ/kg) hold 1194 Wh, so the net energy change is 0.84 % (SAE J1711)."""
+    s = Plant(car10.plant).initial_state(60.0)._replace(fuel_g=100.0, battery_cell_j=-36_000.0)
+    got = soc_corrected(s, 43.0)
+    assert got["battery_energy_change_wh"] == pytest.approx(10.0)
+    assert got["fuel_soc_corrected_g"] == pytest.approx(100.0 - 10.0 * 0.25 / (0.90 * 0.95))
+    assert got["net_energy_change_pct"] == pytest.approx(100.0 * 10.0 / (100.0 * 43e3 / 3600.0))
+    drawn = soc_corrected(s._replace(battery_cell_j=36_000.0), 43.0)  # drawn from the cells: more fuel
+    assert drawn["fuel_soc_corrected_g"] == pytest.approx(100.0 + 10.0 * 0.25 / (0.90 * 0.95))
+    assert soc_corrected(s._replace(fuel_g=0.0), 43.0)["net_energy_change_pct"] == 0.0
 
 
 def test_without_the_other_run_a_compare_is_left_open_and_the_rest_judged():
