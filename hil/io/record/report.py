@@ -363,6 +363,7 @@ def _markdown(runs: Sequence[Run], images: Sequence[Path], title: str) -> str:
         "soc_start",
         "soc_end",
         "fuel_g",
+        "fuel_soc_corrected_g",
         "speed_error_rms_kmh",
         "verdict",
     ]
@@ -382,6 +383,7 @@ def _markdown(runs: Sequence[Run], images: Sequence[Path], title: str) -> str:
             _fmt(s.get("soc_start"), 2),
             _fmt(s.get("soc_end"), 2),
             _fmt(s.get("fuel_g"), 2),
+            _fmt(s.get("fuel_soc_corrected_g"), 2),  # n/a in a record older than it
             _fmt(s.get("speed_error_rms_kmh"), 3),
             str(s.get("verdict", "n/a")),
         ]
