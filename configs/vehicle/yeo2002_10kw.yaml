@@ -74,6 +74,8 @@ plant:
     charge_gain_kw_per_pct: 1.5
     charge_power_max_kw: 6.0
     assist_soc_floor_pct: 45.0
+    coast_regen_nm: 0.0                   # the paper's form: regen only while braking
+    decouple_engine_in_fuel_cut: false    # the paper's form: one shaft, the engine drags in fuel cut
   master_cylinder:
     pedal_ratio: 3.5
     booster_assist_ratio: 6.0

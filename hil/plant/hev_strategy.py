@@ -13,7 +13,9 @@ Rules, in order:
    engine at the OOL speed for its power share (eq. 11). Torque the engine cannot give at its present
    speed is filled by the motor where it can.
 5. With the accelerator released the engine is fuel-cut above idle and the motor gives no drive
-   torque; regen is the BCU's decision, not the strategy's.
+   torque; regen is the BCU's decision, not the strategy's, except coast regen (coast_regen_nm) with
+   both pedals released. With decouple_engine_in_fuel_cut the engine leaves the shaft in fuel cut and
+   idles on its own (its drag no longer takes braking energy, its idle fuel is burned).
 """
 
 from __future__ import annotations
@@ -62,6 +64,18 @@ class StrategyParams:
         within=(0, 99),
         unit="%",
         why="a state of charge below full (checked against target_soc_pct)",
+    )
+    coast_regen_nm: float = param(
+        "motor braking torque asked with both pedals released (coast regen; 0: none, the paper's form)",
+        ge=0,
+        within=(0, 200),
+        unit="N m",
+        why="0: none; a few N m mimic a conventional car's engine braking; beyond the motor's own maximum "
+        "the motor caps it",
+    )
+    decouple_engine_in_fuel_cut: bool = param(
+        "open a clutch between engine and motor in fuel cut: the engine idles on its own instead of dragging "
+        "(false: one shaft, the paper's form)"
     )
 
     def __post_init__(self) -> None:

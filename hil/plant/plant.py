@@ -381,6 +381,14 @@ class Plant:
         self._system_power_w = engine.max_power_w(p.engine) + p.motor.max_power_kw * 1e3
         self._gear = p.vehicle.final_drive_ratio / p.vehicle.tyre_radius_m
         self._j_shaft = p.engine.inertia_kg_m2 + p.motor.inertia_kg_m2
+        self._j_motor = p.motor.inertia_kg_m2
+        self._coast_nm = p.strategy.coast_regen_nm
+        self._decouple = p.strategy.decouple_engine_in_fuel_cut
+        self._w_engine_max = p.engine.max_speed_rpm * RPM
+        w_i = p.engine.idle_speed_rpm * RPM
+        self._idle_fuel_g_s = engine.fuel_rate_g_s(
+            p.engine, 0.0, w_i, engine.friction_torque_nm(p.engine, w_i), p.engine.curve(w_i)
+        )
         self._front_nm_per_bar = wheel_brakes.axle_torque_nm(p.wheel_brakes, 1.0, True)
         self._rear_nm_per_bar = wheel_brakes.axle_torque_nm(p.wheel_brakes, 1.0, False)
         bp = p.battery
@@ -574,19 +582,19 @@ class Plant:
                 p.strategy, accelerator, self._system_power_w, w, soc * 100.0, t_e_max, m_avail, dis_lim, chg_lim
             )
         )
-        t_e = engine.brake_torque_nm(
-            pe,
-            plan.engine_torque_request_nm,
-            w,
-            t_e_max,
-            t_fric,
-            plan.fuelled or not locked or w <= 1.05 * self._w_idle,
+        fuelled = plan.fuelled or not locked or w <= 1.05 * self._w_idle
+        # in fuel cut with the engine decoupled, it idles off the shaft (no drag, its idle fuel)
+        decoupled = not fuelled and self._decouple and w < self._w_engine_max
+        t_e = (
+            0.0 if decoupled else engine.brake_torque_nm(pe, plan.engine_torque_request_nm, w, t_e_max, t_fric, fuelled)
         )
         regen_avail = 0.0
         if locked:
             batt_nm = chg_lim / w
             regen_avail = m_avail if m_avail < batt_nm else batt_nm
         regen = regen_request
+        if accelerator <= 0.0 and p_mc == 0.0 and regen < self._coast_nm:
+            regen = self._coast_nm  # coast regen: both pedals released (a resting foot makes no pressure)
         if f is not None and f.motor_lag_s > 0.0:  # a slow motor: its torque follows the request late
             regen = s.regen_torque_nm + (regen - s.regen_torque_nm) * self._alpha_motor
         regen = regen_avail if regen > regen_avail else (regen if regen > 0.0 else 0.0)
@@ -595,7 +603,7 @@ class Plant:
             t_m = -m_avail
         if locked:
             t_shaft = t_e + t_m - pe.aux_loss_nm
-            j_shaft = self._j_shaft
+            j_shaft = self._j_motor if decoupled else self._j_shaft
         else:  # launch: the clutch slips with the shaft held at idle; released otherwise
             t_shaft = t_e + t_m - pe.aux_loss_nm if accelerator > 0.0 else 0.0
             t_shaft = t_shaft if t_shaft > 0.0 else 0.0
@@ -635,7 +643,7 @@ class Plant:
         # what the shaft gave the wheels: the car's inertia force plus everything resisting it
         wheel_n = self._m_static * accel + road + friction_n
         current = battery.current_a(ocv, r, terminal)
-        fuel_rate = engine.fuel_rate_g_s(pe, t_e, w, t_fric, t_e_max)
+        fuel_rate = self._idle_fuel_g_s if decoupled else engine.fuel_rate_g_s(pe, t_e, w, t_fric, t_e_max)
         return _new_state(
             PlantState,
             (

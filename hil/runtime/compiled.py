@@ -71,6 +71,10 @@ _SCALARS = (
     "system_power_w",
     "gear",
     "j_shaft",
+    "j_motor",
+    "coast_nm",
+    "decouple",
+    "idle_fuel_g_s",
     "front_nm_per_bar",
     "rear_nm_per_bar",
     "soc_min",
@@ -178,6 +182,10 @@ N_SCALARS = len(_SCALARS)
     SYSTEM_POWER_W,
     GEAR,
     J_SHAFT,
+    J_MOTOR,
+    COAST_NM,
+    DECOUPLE,
+    IDLE_FUEL,
     FRONT_NM_PER_BAR,
     REAR_NM_PER_BAR,
     SOC_MIN,
@@ -305,6 +313,10 @@ def constants(plant: Plant, driver: Any, sensor: Any, integrity: Any, wheel_per_
         "system_power_w": plant._system_power_w,
         "gear": plant._gear,
         "j_shaft": plant._j_shaft,
+        "j_motor": plant._j_motor,
+        "coast_nm": plant._coast_nm,
+        "decouple": 1.0 if plant._decouple else 0.0,
+        "idle_fuel_g_s": plant._idle_fuel_g_s,
         "front_nm_per_bar": plant._front_nm_per_bar,
         "rear_nm_per_bar": plant._rear_nm_per_bar,
         "soc_min": plant._soc_min,
@@ -664,7 +676,11 @@ def plant_step(c, st, scratch, k1, k2):
             motor += extra if extra < room else (room if room > 0.0 else 0.0)
         req_e, plan_motor, plan_power, fuelled = t_engine, motor / w, engine_w, True
     # brake_torque_nm of hil/plant/engine.py
-    if not (fuelled or not locked or w <= 1.05 * w_idle) or w >= c[ENGINE_MAX_W]:
+    fuelled_or_idle = fuelled or not locked or w <= 1.05 * w_idle
+    decoupled = not fuelled_or_idle and c[DECOUPLE] != 0.0 and w < c[ENGINE_MAX_W]
+    if decoupled:
+        t_e = 0.0
+    elif not fuelled_or_idle or w >= c[ENGINE_MAX_W]:
         t_e = -t_fric
     else:
         t_e = t_e_max if req_e > t_e_max else req_e
@@ -673,13 +689,15 @@ def plant_step(c, st, scratch, k1, k2):
         batt_nm = chg_lim / w
         regen_avail = m_avail if m_avail < batt_nm else batt_nm
     regen = regen_request
+    if accelerator <= 0.0 and p_mc == 0.0 and regen < c[COAST_NM]:
+        regen = c[COAST_NM]
     regen = regen_avail if regen > regen_avail else (regen if regen > 0.0 else 0.0)
     t_m = plan_motor - regen
     if t_m < -m_avail:
         t_m = -m_avail
     if locked:
         t_shaft = t_e + t_m - c[AUX_LOSS_NM]
-        j_shaft = c[J_SHAFT]
+        j_shaft = c[J_MOTOR] if decoupled else c[J_SHAFT]
     else:
         t_shaft = t_e + t_m - c[AUX_LOSS_NM] if accelerator > 0.0 else 0.0
         t_shaft = t_shaft if t_shaft > 0.0 else 0.0
@@ -747,7 +765,9 @@ def plant_step(c, st, scratch, k1, k2):
     disc = ocv * ocv - 4.0 * r * terminal
     current = (ocv - math.sqrt(disc if disc > 0.0 else 0.0)) / (2.0 * r)
     # fuel_rate_g_s of hil/plant/engine.py
-    if t_e <= -t_fric:
+    if decoupled:
+        fuel_rate = c[IDLE_FUEL]
+    elif t_e <= -t_fric:
         fuel_rate = 0.0
     else:
         gross = t_e + t_fric

@@ -200,3 +200,33 @@ def test_plant_rejects_bad_step_and_integrator(car10):
     # params rebuild their derived tables on replace, so a variant never keeps the old table
     stiffer = dataclasses.replace(car10.plant.cvt, shift_coefficient_per_n_rad=(6e-6, 5e-6, 4e-6))
     assert stiffer.b(1.0) == pytest.approx(2 * car10.plant.cvt.b(1.0))
+
+
+def test_coast_regen_and_decoupling_the_engine_in_fuel_cut(car10):
+    """Off both pedals at 50 km/h in overdrive, clutch locked: coast regen charges the battery with its
+    torque; decoupled in fuel cut, the engine's drag leaves the shaft (the car slows less) and it burns
+    its idle fuel."""
+
+    def coasting(**strategy):
+        st = dataclasses.replace(car10.plant.strategy, **strategy)
+        plant = Plant(dataclasses.replace(car10.plant, strategy=st))
+        s = plant.initial_state(60.0, speed_mps=50 / 3.6, ratio=0.455)  # the coasting ratio: no shift
+        for _ in range(200):
+            s = plant.step(s, PlantInputs())
+        return s, plant
+
+    paper, _ = coasting()
+    assert paper.regen_torque_nm == 0.0 and paper.fuel_rate_g_s == 0.0 and paper.engine_torque_nm < -5.0
+    coast, _ = coasting(coast_regen_nm=8.0)
+    assert coast.regen_torque_nm == 8.0 and coast.battery_power_w < 0.0 and coast.speed_mps < paper.speed_mps
+    free, plant = coasting(decouple_engine_in_fuel_cut=True)
+    assert free.engine_torque_nm == 0.0 and free.speed_mps > paper.speed_mps
+    assert free.fuel_rate_g_s == pytest.approx(plant._idle_fuel_g_s) and 0.1 < free.fuel_rate_g_s < 0.2
+    # braking with the pedal: the BCU decides, coast regen stays out
+    braking = Plant(
+        dataclasses.replace(car10.plant, strategy=dataclasses.replace(car10.plant.strategy, coast_regen_nm=8.0))
+    )
+    s = braking.initial_state(60.0, speed_mps=50 / 3.6, ratio=1.0)
+    for _ in range(50):
+        s = braking.step(s, PlantInputs(brake_pedal_force_n=40.0))
+    assert s.regen_torque_nm == 0.0

@@ -111,6 +111,15 @@ def test_driver_and_plant_agree_to_the_bit_with_bcu_like_commands(pair, schedule
     assert ref.state.distance_m > 50.0 and ref.tracking.n == 30_000
 
 
+def test_the_options_agree_coast_regen_and_the_engine_decoupled_in_fuel_cut(pair, car10):
+    from hil.io.files.schedule import load_schedule
+
+    strategy = dataclasses.replace(car10.plant.strategy, coast_regen_nm=8.0, decouple_engine_in_fuel_cut=True)
+    car = dataclasses.replace(car10, plant=dataclasses.replace(car10.plant, strategy=strategy))
+    ref, fast = pair(load_schedule("udds"), vehicle=car)
+    drive(ref, fast, 3000, bcu_like(13))
+
+
 def test_one_step_calls_agree_with_batches(pair):
     from hil.io.files.schedule import load_schedule
 
