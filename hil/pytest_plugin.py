@@ -104,6 +104,18 @@ def pytest_addoption(parser: pytest.Parser) -> None:
     g.addoption(
         "--hil-records", metavar="DIR", help="where records go, DIR/<test>/<scenario> (default: the test's tmp_path)"
     )
+    g.addoption(
+        "--hil-daemon",
+        metavar="URL",
+        help="a bench already up (`hil-bench daemon --control`, e.g. on a rig with a real BCU): the hil_daemon "
+        "fixture connects to its control API at URL (http://HOST:PORT or unix:PATH)",
+    )
+    g.addoption(
+        "--hil-daemon-token",
+        metavar="TOKEN",
+        help="the daemon's control token, or @FILE to read it (its record's control_token); default: the "
+        "environment's HIL_CONTROL_TOKEN (without one, tests can only read)",
+    )
     parser.addini(
         "hil_scenarios",
         type="linelist",
@@ -136,9 +148,12 @@ def pytest_report_header(config: pytest.Config) -> str:
     state = config.stash[_STATE]
     o = state.opts
     clock = o.clock or ("realtime" if o.bcu == "external" else "lockstep")
-    return f"hil-bench: {state.transport.describe()}, clock {clock}, records kept: {o.keep}" + (
+    header = f"hil-bench: {state.transport.describe()}, clock {clock}, records kept: {o.keep}" + (
         f" in {o.records}" if o.records else ""
     )
+    if config.option.hil_daemon:
+        header += f"; hil_daemon: {config.option.hil_daemon}"
+    return header
 
 
 # ------------------------------------------------------------------------------------- the fixture
@@ -184,6 +199,23 @@ def bench(request: pytest.FixtureRequest, tmp_path: Path) -> Bench:
     except BenchError as e:
         pytest.fail(str(e), pytrace=False)
     return Bench(state, request.node, tmp_path)
+
+
+@pytest.fixture(scope="session")
+def hil_daemon(request: pytest.FixtureRequest) -> Iterator[Any]:
+    """A client (hil.client.Bench) of the daemon given with --hil-daemon URL, a bench already up; the
+    tests that use it are skipped without one. Writes need --hil-daemon-token (or HIL_CONTROL_TOKEN)."""
+    from hil.client import Bench, ControlError
+
+    url = request.config.option.hil_daemon
+    if not url:
+        pytest.skip("no --hil-daemon URL: these tests drive a bench that is already up (hil-bench daemon --control)")
+    try:
+        client = Bench.connect(url, request.config.option.hil_daemon_token)
+    except (ControlError, OSError, ValueError) as e:
+        pytest.fail(f"--hil-daemon {url}: {e}", pytrace=False)
+    with client:
+        yield client
 
 
 # --------------------------------------------------------------------- scenario files as test items

@@ -61,7 +61,7 @@ def netns():
 # Fixtures that cost a run or more, shared by several tests: under pytest-xdist (--dist loadgroup, as
 # pyproject.toml asks) the tests that use one go to the same worker, so the fixture is made once.
 SHARED_RUNS = ("udds10", "udds_embedded", "original", "runs")
-FIRST = ("test_socketcan_tier.py",)  # the longest single test (a QEMU guest): started first, not last
+FIRST = ("test_socketcan_tier.py", "test_live_view.py")  # the longest (a QEMU guest; chromium from apt): first
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

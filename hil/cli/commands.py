@@ -156,6 +156,7 @@ def _run_and_report(
     then_idle=False,
     status=None,
     speed: float = 1.0,
+    attachments=(),
 ) -> int:
     from hil.runtime import session
 
@@ -172,6 +173,7 @@ def _run_and_report(
         status,
         speed,
         unique_out=out is None,
+        attachments=attachments,
     )
     if status is not None and sys.stderr.isatty():
         print(file=sys.stderr)  # end the status line before the summary
@@ -213,6 +215,70 @@ def _with_faults(scenario, specs: list[str]):
     faults = (*scenario.faults, *added)
     check_faults(faults, f"scenario {scenario.name} with --fault", scenario.duration_s)
     return dataclasses.replace(scenario, faults=faults)
+
+
+class Progress:
+    """A progress bar on stderr while a run goes (a session attachment): simulated time against the run's,
+    the real-time factor and the time left, from a thread that reads the bench's step count (a plain int)
+    every PROGRESS_S; made only where stderr is a terminal."""
+
+    PROGRESS_S = 0.2
+
+    def __init__(self) -> None:
+        self._done = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    @staticmethod
+    def wanted() -> list[Progress]:
+        return [Progress()] if sys.stderr.isatty() else []
+
+    def attach(self, run) -> None:
+        if run.planned_steps is None:
+            return  # until stopped: nothing to measure against (the daemon has its status line)
+        self._thread = threading.Thread(target=self._show, args=(run,), name="hil-progress", daemon=True)
+        self._thread.start()
+
+    def _show(self, run) -> None:
+        import os
+        import time
+
+        from tqdm import tqdm
+
+        dt = run.core.dt
+        total = int(round(run.planned_steps * dt))
+        try:
+            known = os.get_terminal_size(sys.stderr.fileno()).columns > 0
+        except OSError:
+            known = False
+        bar = tqdm(
+            total=total,
+            unit="s",
+            file=sys.stderr,
+            dynamic_ncols=known,
+            ncols=None if known else 100,  # a terminal that does not say its width (a bare pty): a common one
+            desc=run.scenario.name if run.scenario else "run",
+            bar_format="{desc}: {percentage:3.0f}%|{bar}| {n}/{total} s simulated [{elapsed}<{remaining}{postfix}]",
+        )
+        begun = None
+        try:
+            while not self._done.wait(self.PROGRESS_S):
+                k = run.core.k
+                if k and begun is None:
+                    begun = (time.perf_counter(), k)  # from the first step: the start-up is no simulated time
+                sim = min(int(k * dt), total)
+                if begun is not None:
+                    wall = time.perf_counter() - begun[0]
+                    if wall > 0:
+                        bar.set_postfix_str(f"{(k - begun[1]) * dt / wall:.1f}x real time", refresh=False)
+                bar.update(sim - bar.n)
+            bar.update(min(int(run.core.k * dt), total) - bar.n)
+        finally:
+            bar.close()
+
+    def detach(self) -> None:
+        self._done.set()
+        if self._thread is not None:
+            self._thread.join(5.0)
 
 
 def faults(args: argparse.Namespace) -> int:
@@ -276,7 +342,31 @@ def run(args: argparse.Namespace) -> int:
         f"hil-bench run: {scenario.name} ({scenario.description}), clock {bench.clock}, BCU {bench.bcu.mode}"
         + (f" on {bench.bus.interface} {bench.bus.channel}" if bench.bus else " on an in-process virtual bus")
     )
-    return _run_and_report(bench, scenario, scenario_dir, _out(args), scenario.name, STOP)
+    return _run_and_report(
+        bench, scenario, scenario_dir, _out(args), scenario.name, STOP, attachments=Progress.wanted()
+    )
+
+
+def _control(args: argparse.Namespace) -> list:
+    """The control API the daemon serves (its socket bound now: a taken port fails before any record)."""
+    if not args.control:
+        for option in ("control_bind", "control_socket"):
+            if getattr(args, option):
+                raise UsageError(f"--{option.replace('_', '-')}: needs --control")
+        if args.allow_remote:
+            raise UsageError("--allow-remote: needs --control")
+        return []
+    from hil.control.server import Control, listen
+
+    where = listen(args.control_bind, args.control_socket, args.allow_remote)
+    if where.remote:
+        print(
+            f"hil-bench: warning: the control API listens on {where.url}, beyond this host (--allow-remote): anyone "
+            "who reaches it reads the bench, and the token crosses the network in clear; keep it on a trusted network",
+            file=sys.stderr,
+            flush=True,
+        )
+    return [Control(where)]
 
 
 def daemon(args: argparse.Namespace) -> int:
@@ -295,6 +385,7 @@ def daemon(args: argparse.Namespace) -> int:
         scenario = _with_faults(scenario, args.fault)
     stop = STOP
     tty = sys.stderr.isatty()
+    attachments = _control(args)
 
     def status(core) -> None:  # every second: in place on a terminal, a line every 10 s into a log
         s = core.state
@@ -323,6 +414,7 @@ def daemon(args: argparse.Namespace) -> int:
         stop,
         then_idle=scenario is None or args.then == "idle",
         status=status,
+        attachments=attachments,
     )
     # a stop is how a daemon ends, mid-scenario too; a scenario that ran to its end and failed still says so
     return EXIT_OK if code == EXIT_INTERRUPTED else code
@@ -376,7 +468,9 @@ def replay(args: argparse.Namespace) -> int:
         f"hil-bench replay: {trace} ({scenario.name}), clock {bench.clock}"
         + (f" at {args.speed:g}x" if bench.clock == "realtime" and args.speed != 1 else "")
     )
-    return _run_and_report(bench, scenario, scenario_dir, _out(args), scenario.name, STOP, speed=args.speed)
+    return _run_and_report(
+        bench, scenario, scenario_dir, _out(args), scenario.name, STOP, speed=args.speed, attachments=Progress.wanted()
+    )
 
 
 def _campaign_out(args: argparse.Namespace, name: str) -> Path:

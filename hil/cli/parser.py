@@ -181,6 +181,32 @@ def build_parser() -> argparse.ArgumentParser:
         "are taken at its end), or exit (default: %(default)s)",
     )
     add_run_arguments(daemon, clock=False, algorithm=False, out="runs/<scenario or daemon>-<date>-<time>")
+    ctl = daemon.add_argument_group(
+        "control API (docs/control.md)",
+        "HTTP and WebSocket on a thread of their own, never the loop's: read every recorded signal; write or "
+        "hold the accelerator, brake force or pressure, grade, SOC and regen enable (and release them); "
+        "stimuli (step, ramp, sine, table); captures around a trigger into the record; start and stop a "
+        "scenario; inject and clear faults; status; and a live view in a browser at the printed URL. Every "
+        "write needs the token printed at start (also in the record's control_token, mode 0600) and goes into "
+        "the record's control.jsonl. A fault injected through it switches the plant to the reference steps.",
+    )
+    ctl.add_argument("--control", action="store_true", help="serve the control API and the live view")
+    where = ctl.add_mutually_exclusive_group()
+    where.add_argument(
+        "--control-bind",
+        metavar="HOST:PORT",
+        help="where it listens (default: 127.0.0.1 on a free port, printed at start; port 0 picks a free one); "
+        "an address beyond this host needs --allow-remote",
+    )
+    where.add_argument(
+        "--control-socket", metavar="PATH", help="listen on a Unix socket at PATH (mode 0600) instead of TCP"
+    )
+    ctl.add_argument(
+        "--allow-remote",
+        action="store_true",
+        help="allow --control-bind on an address other hosts can reach (a warning is printed: reads need no "
+        "token, and the token crosses the network in clear)",
+    )
     daemon.set_defaults(func=commands.daemon)
 
     rep = sub.add_parser(

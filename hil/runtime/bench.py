@@ -33,6 +33,41 @@ VALVE_SETTLING_LAGS = 3.0  # a first-order lag is within 5 % of its target after
 RECENT_CYCLES = 3  # a BCU's front request follows a sensor reading up to this many cycles old
 
 Peer = Callable[[], object]  # lockstep with the BCU in this process: its cycle, run between write and read
+FAULTS_STEP_THE_REFERENCE = "a fault injected while it ran steps the reference, which carries the faults' models"
+CycleHook = Callable[["BenchCore"], None]  # run at the end of every update(), on the loop's thread
+
+
+@dataclass(frozen=True)
+class DelayedSchedule(Schedule):
+    """A schedule on the bench's clock from `start_s` on: its time 0 is the bench's start_s, its first speed
+    before (a scenario started in a running daemon, whose plant steps count from the daemon's start).
+    start_s is a multiple of the grid step (0.05 s), so the kernel's lookup shifts by whole cells."""
+
+    start_s: float = 0.0
+    _kernel: list[Any] = field(default_factory=list, init=False, repr=False, compare=False)  # made by prepare()
+
+    @classmethod
+    def of(cls, schedule: Schedule, start_s: float) -> DelayedSchedule:
+        return cls(schedule.name, schedule.time_s, schedule.speed_mps, schedule.source, start_s)
+
+    def prepare(self) -> None:
+        """Make the compiled kernel's lookup now, off the loop's thread (a long schedule's takes milliseconds,
+        which the loop would spend on the step that swaps it in)."""
+        if not self._kernel:
+            import numpy as np
+
+            from hil.runtime import compiled
+
+            self._kernel.append(_delayed_array(compiled, np, self))
+
+    def speed_at(self, t: float) -> float:
+        return super().speed_at(t - self.start_s)
+
+    def accel_at(self, t: float) -> float:
+        return super().accel_at(t - self.start_s)
+
+    def preview(self, t: float, horizon_s: float) -> float:
+        return super().speed_at(t - self.start_s + horizon_s)
 
 
 @dataclass(frozen=True)
@@ -206,7 +241,12 @@ class BenchCore:
         self.k = 0  # plant steps done
         self.cycles = 0  # CAN cycles written since the start (or restart_cycles())
         self.tracking = Tracking()
-        self.faults = FaultSchedule(faults, lambda message: message in SENDS, fault_hooks) if faults else None
+        self._fault_hooks = fault_hooks
+        self.faults = FaultSchedule(faults, _bench_sends, fault_hooks) if faults else None
+        # called at the end of every update() (every CAN cycle, in both loops and the start-up handshakes), on
+        # the loop's thread: the control API's commands, stimuli and snapshot (hil/control/live.py)
+        self.cycle_hooks: list[CycleHook] = []
+        self.regen_enabled = True  # False: the operator's gate, no regen and the valve in pass-through
         # braking integrity: a conventional front line beside the real one, the regen's gain to the wheels
         p = vehicle.plant
         self._front_nm_per_bar = wheel_brakes.axle_torque_nm(p.wheel_brakes, 1.0, True)
@@ -257,20 +297,66 @@ class BenchCore:
     def t(self) -> float:
         return self.k * self.dt
 
+    # -- changes while it runs (the control API; on the loop's thread, between CAN cycles) -----------------
+
+    def use_reference(self, why: str) -> None:
+        """From the next step on, the pure-Python reference steps the plant (which carries the faults'
+        models). The compiled steps mirror every attribute of the bench after each call (_Compiled), so the
+        reference goes on from exactly where they stopped."""
+        if self._fast is not None:
+            self._fast = None
+            self.plant_code = "reference"
+            self.plant_note = f"{why} (from t = {self.t:.3f} s; compiled before)"
+
+    def add_fault(self, fault: Fault) -> int:
+        """A fault added while the bench runs (the control API), due from the next step on; the run steps
+        the reference from now on. Returns its index in the schedule's report."""
+        self.use_reference(FAULTS_STEP_THE_REFERENCE)
+        if self.faults is None:
+            self.faults = FaultSchedule((), _bench_sends, self._fault_hooks)
+        return self.faults.add(fault)
+
+    def clear_fault(self, index: int) -> bool:
+        """End a fault now (or cancel it before it started); False if it was not pending or running."""
+        return self.faults is not None and self.faults.clear(index, self.t)
+
+    def active_faults(self) -> list[tuple[int, Fault, float | None]]:
+        """(index, fault, start_s or None if not started yet) of the faults pending or running."""
+        return [] if self.faults is None else self.faults.active()
+
+    def reset_tracking(self) -> None:
+        """The speed error against the schedule counts from here (a scenario started in a running daemon)."""
+        self.tracking = Tracking()
+        if self._fast is not None:
+            self._fast.reset_tracking()
+
     # -- the plant step ------------------------------------------------------------------------------
+
+    def _compiled_now(self) -> _Compiled | None:
+        """The compiled steps while nothing they do not model is at work: a fault schedule (added while the
+        bench runs), or a fault injected straight into the plant or the sensor, the parts the kernel steps.
+        The first such fault hands the bench to the reference for good (use_reference)."""
+        fast = self._fast
+        faulted = self.faults is not None or self.plant.faults is not None or self.sensor.fault is not None
+        if fast is not None and faulted:
+            self.use_reference(FAULTS_STEP_THE_REFERENCE)
+            return None
+        return fast
 
     def advance(self, n: int) -> None:
         """n plant steps at once: the compiled kernel where it runs (one call), else step() n times."""
-        if self._fast is not None:
-            self._fast.steps(n)
+        fast = self._compiled_now()
+        if fast is not None:
+            fast.steps(n)
         else:
             for _ in range(n):
                 self.step()
 
     def step(self) -> None:
         """One plant step: faults due, pedals (driver model or replayed trace), plant, sensor, integrity."""
-        if self._fast is not None:
-            self._fast.steps(1)
+        fast = self._compiled_now()
+        if fast is not None:
+            fast.steps(1)
             return
         if self.faults is not None:
             self.faults.step(self)
@@ -452,9 +538,11 @@ class BenchCore:
             )
             healthy = why is None  # an implausible command is not applied
         period = self.can_period_s  # the drivers are stepped once per CAN cycle
+        if not self.regen_enabled:  # the operator's gate: braking with the friction brakes alone, as asked
+            regulate = False  # pass-through, not a fallback: the BCU is not at fault
         vc = self.valve.step(request, regulate, healthy, s.master_cylinder_bar, period)
         # no healthy BCU, no regen: braking stays with the friction brakes
-        regen = cmd["regen_torque_nm"] if healthy and cmd is not None else 0.0
+        regen = cmd["regen_torque_nm"] if healthy and cmd is not None and self.regen_enabled else 0.0
         pump_on = self.pump.step(s.accumulator_bar, period)
         u = self.inputs
         self.inputs = PlantInputs(
@@ -467,6 +555,8 @@ class BenchCore:
             pump_on,
             u.grade_rad,
         )
+        for hook in self.cycle_hooks:
+            hook(self)
 
     def restart_cycles(self, clock_offset_s: float = 0.0) -> None:
         """The run starts: cycles count from 0 again (the 20 ms frames keep their phase whatever the
@@ -479,6 +569,23 @@ class BenchCore:
 
     def record_row(self) -> tuple[float, ...]:
         return schema.row(self)
+
+
+def _bench_sends(message: str) -> bool:
+    return message in SENDS
+
+
+def _delayed_array(cc: Any, np: Any, schedule: DelayedSchedule) -> Any:
+    """The kernel's lookup of a DelayedSchedule: the speed table's origin moves by start_s (the kernel
+    subtracts it), and the slopes, which it indexes from t = 0, get start_s's whole grid cells of 0 ahead."""
+    a = cc.schedule_array(schedule)
+    rate = a[1]
+    lead = int(round(schedule.start_s * rate))
+    cells = int(a[4])
+    head = a[:6].copy()
+    head[0] += lead  # x_end, in grid cells from t = 0
+    head[5] += schedule.start_s
+    return np.concatenate([head, a[6 : 6 + cells], np.zeros(lead), a[6 + cells :]])
 
 
 class _Compiled:
@@ -517,6 +624,14 @@ class _Compiled:
         accel = cc.NO_TRACE if pedals.accelerator is None else np.asarray(pedals.accelerator, dtype=np.float64)
         return brake, accel, bool(pedals.pressure)
 
+    def _schedule_array(self, schedule: Schedule) -> Any:
+        if isinstance(schedule, DelayedSchedule):
+            return schedule._kernel[0] if schedule._kernel else _delayed_array(self.cc, self.np, schedule)
+        return self.cc.schedule_array(schedule)
+
+    def reset_tracking(self) -> None:
+        self.st[self.cc.T_N : self.cc.T_MAX + 1] = 0.0
+
     def steps(self, n: int) -> None:
         core, cc, st = self.core, self.cc, self.st
         if core.state is not self._state_in:
@@ -535,7 +650,7 @@ class _Compiled:
         st[cc.B_K] = core.k
         if core.schedule is not self._schedule:
             self._schedule = core.schedule
-            self._sched = cc.NO_SCHEDULE if core.schedule is None else cc.schedule_array(core.schedule)
+            self._sched = cc.NO_SCHEDULE if core.schedule is None else self._schedule_array(core.schedule)
         if core.pedals is not self._pedals:
             self._pedals = core.pedals
             self._trace = self._trace_arrays(core.pedals)

@@ -123,6 +123,33 @@ class FaultSchedule:
         # news, not the start-up (a BCU reports fail-safe until its inputs first pass supervision)
         self._started_up = False
 
+    def add(self, fault: Fault) -> int:
+        """A fault added while the bench runs (the control API): due from the next step on, as if it had
+        been given at the start. Returns its index in report()."""
+        a = _Active(fault, len(self._all))
+        self._all.append(a)
+        self._pending.append(a)
+        if fault.when is not None:
+            self._triggers[a.index] = schema.getter(fault.when.signal)
+        return a.index
+
+    def clear(self, index: int, t: float) -> bool:
+        """End the fault `index` now, or cancel it before it started; False if it is neither."""
+        if not 0 <= index < len(self._all):
+            return False
+        a = self._all[index]
+        if a in self._running:
+            self._stop(a, t)
+            return True
+        if a in self._pending:
+            self._pending.remove(a)
+            return True
+        return False
+
+    def active(self) -> list[tuple[int, Fault, float | None]]:
+        """(index, fault, start_s or None before it started) of the faults running or pending."""
+        return [(a.index, a.fault, a.start_s) for a in (*self._running, *self._pending)]
+
     def step(self, bench: FaultedBench) -> None:
         t = bench.t
         self._started_up = self._started_up or (bench.bcu_healthy and bench.bcu_mode == 1)

@@ -6,10 +6,11 @@ import dataclasses
 import logging
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from hil.config import BenchConfig, ScenarioConfig, VehicleConfig
 from hil.faults import Fault
@@ -79,6 +80,48 @@ def fault_hooks(link: links.BcuLink) -> dict[str, Hook]:
     return hooks
 
 
+@dataclass
+class RunContext:
+    """What an attachment (the control API, a progress bar) gets of a run once its bench exists. Only the
+    loop's thread touches `core`; another thread may read its plain numbers (core.k, core.t) and `phase`."""
+
+    core: BenchCore
+    bench: BenchConfig
+    scenario: ScenarioConfig | None
+    record_dir: Path  # the record as it is written (<out>.partial/ until the run has finished)
+    planned_steps: int | None  # the scenario's plant steps; None: until stopped
+    vehicle_path: Path
+    algorithm: str
+    blending: str
+    fault_hooks: Mapping[str, Hook]
+    # set: the scenario's loop ends here, as a stop would end it, but the process goes on (a daemon idles
+    # after it with --then idle); the run's own stop sets it too
+    end_scenario: threading.Event
+    phase: str = "starting"  # starting, scenario, idle, done
+
+
+class Attachment(Protocol):
+    """Something that lives beside a run: attach() once the bench and the record exist, before the loop
+    starts (on the loop's thread: it may add core.cycle_hooks); detach() after the loop ends, before the
+    record is finished (whatever happened: it must not raise)."""
+
+    def attach(self, run: RunContext) -> None: ...
+
+    def detach(self) -> None: ...
+
+
+def _relay(stop: threading.Event | None, to: threading.Event) -> None:
+    """`to` is set when `stop` is (a thread that waits for it: a signal sets `stop` from the main thread)."""
+    if stop is None:
+        return
+
+    def relay() -> None:
+        stop.wait()
+        to.set()
+
+    threading.Thread(target=relay, name="hil-stop-relay", daemon=True).start()
+
+
 def _log_from_here(port: CanPort, tap: Callable) -> None:
     """The run starts: its frames go to the CAN log from here, and are counted from here."""
     port.tap = tap
@@ -95,9 +138,11 @@ def run(
     status: Callable[[BenchCore], None] | None = None,
     speed: float = 1.0,
     unique_out: bool = False,
+    attachments: Sequence[Attachment] = (),
 ) -> dict[str, Any]:
     """One run: a scenario start to end, or (scenario None / then_idle) the bench at rest until stop.
     speed scales a realtime run's clock (2: twice as fast as real time; the plant's step stays).
+    attachments live beside the run (RunContext): the control API, a progress bar.
 
     Returns the summary; the record directory is complete when this returns, whatever happened in the
     loop, unless it could not be written (summary["record_error"], the record left in .partial/). A BCU
@@ -139,40 +184,81 @@ def run(
             )
             pedals = p.trace.pedals if p.trace else None
             faults = scenario.faults if scenario else ()
-            core = BenchCore(p.vehicle, bench, port, p.schedule, soc, p.grade_rad, pedals, faults, fault_hooks(bcu))
-            try:
-                port.tap = None  # the CAN log starts with the run: no start-up frames at t = 0 in it
-                if bench.clock == "lockstep":
-                    loop.handshake(core, bench.bcu.startup_timeout_s, peer=bcu.peer, stop=stop)
-                    _log_from_here(port, recorder.can)
-                    timing = loop.run_lockstep(
-                        core,
-                        steps or 0,
-                        bench.bcu.reply_timeout_s,
-                        recorder.row,
-                        bench.record.decimation,
-                        stop,
-                        bcu.peer,
-                    )
-                else:
-                    config["realtime_warnings"] = loop.prepare_realtime(bench.realtime)
-                    if scenario is not None:
-                        loop.wait_for_bcu(core, bench.bcu.startup_timeout_s, stop)
-                    _log_from_here(port, recorder.can)
-                    timing = loop.run_realtime(
-                        core, steps, bench.realtime, recorder.row, bench.record.decimation, stop, status, speed
-                    )
-            except loop.BcuNoReply as e:
-                error = str(e)
-            # the scenario's result is taken at its end; with then_idle the bench then stays at rest until stop
-            summary = summarize(core, scenario, timing, port, soc, iface, error, steps)
-            if then_idle and scenario is not None and error is None and not (stop is not None and stop.is_set()):
-                core.come_to_rest()
-                idle = loop.run_realtime(
-                    core, None, bench.realtime, recorder.row, bench.record.decimation, stop, status, speed
+            hooks = fault_hooks(bcu)
+            core = BenchCore(p.vehicle, bench, port, p.schedule, soc, p.grade_rad, pedals, faults, hooks)
+            # the scenario's loop ends on the run's stop, or on end_scenario (an attachment's: the control API)
+            scenario_stop = stop
+            context = None
+            if attachments:
+                scenario_stop = threading.Event()
+                _relay(stop, scenario_stop)
+                context = RunContext(
+                    core,
+                    bench,
+                    scenario,
+                    recorder.partial,
+                    steps,
+                    vehicle_path,
+                    algorithm,
+                    p.blending,
+                    hooks,
+                    scenario_stop,
                 )
-                summary["idle_s"] = round(idle.steps * core.dt, 3)
-                idle_timing = idle.report(idle.steps * core.dt)
+            attached: list[Attachment] = []
+            try:
+                for a in attachments:
+                    assert context is not None
+                    a.attach(context)
+                    attached.append(a)
+                if context is not None:
+                    context.phase = "scenario" if scenario is not None else "idle"
+                try:
+                    port.tap = None  # the CAN log starts with the run: no start-up frames at t = 0 in it
+                    if bench.clock == "lockstep":
+                        loop.handshake(core, bench.bcu.startup_timeout_s, peer=bcu.peer, stop=stop)
+                        _log_from_here(port, recorder.can)
+                        timing = loop.run_lockstep(
+                            core,
+                            steps or 0,
+                            bench.bcu.reply_timeout_s,
+                            recorder.row,
+                            bench.record.decimation,
+                            scenario_stop,
+                            bcu.peer,
+                        )
+                    else:
+                        config["realtime_warnings"] = loop.prepare_realtime(bench.realtime)
+                        if scenario is not None:
+                            loop.wait_for_bcu(core, bench.bcu.startup_timeout_s, stop)
+                        _log_from_here(port, recorder.can)
+                        timing = loop.run_realtime(
+                            core,
+                            steps,
+                            bench.realtime,
+                            recorder.row,
+                            bench.record.decimation,
+                            scenario_stop,
+                            status,
+                            speed,
+                        )
+                except loop.BcuNoReply as e:
+                    error = str(e)
+                # the scenario's result is taken at its end; with then_idle the bench then stays at rest until stop
+                summary = summarize(core, scenario, timing, port, soc, iface, error, steps)
+                if then_idle and scenario is not None and error is None and not (stop is not None and stop.is_set()):
+                    core.come_to_rest()
+                    if context is not None:
+                        context.phase = "idle"
+                    idle = loop.run_realtime(
+                        core, None, bench.realtime, recorder.row, bench.record.decimation, stop, status, speed
+                    )
+                    summary["idle_s"] = round(idle.steps * core.dt, 3)
+                    idle_timing = idle.report(idle.steps * core.dt)
+            finally:
+                if context is not None:
+                    context.phase = "done"
+                for a in reversed(attached):
+                    a.detach()
         try:
             csv = recorder.flush()  # every row and frame written: from here the record's counts are final
         except RecordError:
