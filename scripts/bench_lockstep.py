@@ -34,11 +34,13 @@ def run(config: Path, out: Path, scenario: str, prefix: list[str]) -> dict:
     return json.loads((out / "timing.json").read_text())
 
 
-def budget(cycles: int = 3000) -> None:
+def budget(cycles: int = 3000, interface: str | None = None) -> dict[str, float]:
     """Where a lockstep CAN cycle's time goes, in-process: the plant's ten steps (driver, plant, sensor),
-    the bench's frames (cantools encode with E2E, python-can virtual bus), the BCU's cycle (decode,
-    supervise, Fig. 4, encode), the bench's receive of the reply. The CAN part alone bounds the
-    real-time factor whatever the plant costs."""
+    the bench's frames (the codec generated from the DBC, E2E counter and CRC, handed over by the
+    embedded link's hil_handover interface, or `interface`: e.g. virtual), the BCU's cycle (decode,
+    supervise, Fig. 4, encode), the bench's receive of the reply and its update. The CAN part alone
+    bounds the real-time factor whatever the plant costs. Returns the figures printed, us per cycle
+    ("can": the CAN part, to set against the library floor)."""
     import time
 
     from hil.io.can.codec import Codec
@@ -51,7 +53,7 @@ def budget(cycles: int = 3000) -> None:
     bench = load_bench(ROOT / "configs/bench/embedded.yaml")
     vehicle = load_vehicle(bench.vehicle)
     codec = Codec()
-    settings = links.embedded_settings()
+    settings = links.embedded_settings() if interface is None else links.embedded_settings(interface)
     port = links.bench_port(settings, codec, bench.bcu.timeout_cycles)
     link = links.open_link(links.LinkRequest(settings, vehicle, bench.vehicle, "I", "closed", "lockstep", bench, codec))
     peer = link.peer
@@ -61,9 +63,9 @@ def budget(cycles: int = 3000) -> None:
     clock = time.perf_counter
     parts = {
         "plant, driver and sensor (10 steps)": 0.0,
-        "bench frames out (encode, virtual bus)": 0.0,
+        f"bench frames out (encode, {settings.interface})": 0.0,
         "BCU cycle (decode, supervise, Fig. 4, encode)": 0.0,
-        "bench reply in (decode, supervise)": 0.0,
+        "bench reply in (decode, supervise, update)": 0.0,
     }
     names = list(parts)
     for _ in range(cycles):
@@ -82,18 +84,18 @@ def budget(cycles: int = 3000) -> None:
         for name, dt in zip(names, (t4 - t3, t1 - t0, t2 - t1, t3 - t2)):
             parts[name] += dt
     period_us = core.steps_per_cycle * core.dt * 1e6
-    total = 0.0
-    for name, t in parts.items():
-        us = t / cycles * 1e6
-        total += us
+    figures = {name: t / cycles * 1e6 for name, t in parts.items()}
+    for name, us in figures.items():
         print(f"  {name:48s} {us:7.1f} us per 10 ms cycle")
-    can_us = total - parts[names[0]] / cycles * 1e6
+    total = sum(figures.values())
+    can_us = total - figures[names[0]]
     print(
         f"  {'all':48s} {total:7.1f} us: at most {period_us / total:.0f}x real time in-process; "
-        f"the CAN part alone caps it at {period_us / can_us:.0f}x"
+        f"the CAN part alone ({can_us:.1f} us) caps it at {period_us / can_us:.0f}x"
     )
     port.close()
     link.stop()
+    return {**figures, "all": total, "can": can_us}
 
 
 # the frames of ten lockstep cycles: bench 10 ms ones every cycle, 20 ms ones every other, the BCU's

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any, Generic, Protocol, TypeVar
 
@@ -16,13 +16,24 @@ INPUTS = ("BENCH_Sensor", "BENCH_Vehicle", "BENCH_Motor", "BENCH_Battery")
 MODE_INIT, MODE_ACTIVE, MODE_FAILSAFE = 0, 1, 2
 COMMAND, STATUS = "BCU_BrakeCmd", "BCU_Status"
 CYCLE_INPUT = "BENCH_Sensor"  # the bench's frame that closes its cycle: a lockstep BCU answers it
+# Measurements' fields in order, (message, field): no measurement until each message has had a usable frame
+MEASURED = (
+    ("BENCH_Sensor", "master_cylinder_bar"),
+    ("BENCH_Vehicle", "speed_kmh"),
+    ("BENCH_Vehicle", "motor_speed_rad_s"),
+    ("BENCH_Vehicle", "ratio"),
+    ("BENCH_Battery", "soc_pct"),
+    ("BENCH_Battery", "charge_limit_w"),
+    ("BENCH_Motor", "regen_actual_nm"),
+)
+_new_tuple = tuple.__new__
 
 
 class Port(Protocol):
     """What the node needs of its CAN port (hil.io.can.port.CanPort): it is given one, never makes one."""
 
     codec: Any  # .spec(name).cycle_time_s: the DBC's cycle times
-    supervisor: Any  # .poll(now), .healthy, .faults, .active_faults(), .counts()
+    supervisor: Any  # .poll(now), .healthy, .faults, .active_faults(), .episodes
 
     @property
     def latest(self) -> Mapping[str, Any]: ...  # newest usable frame of each input (.counter: its alive counter)
@@ -31,9 +42,11 @@ class Port(Protocol):
     def arrivals(self) -> Mapping[str, int]: ...  # frames arrived per input, good or bad
 
     @property
-    def last_arrival(self) -> Mapping[str, bytes]: ...  # the raw data of each input's last frame
+    def last_arrival(self) -> Mapping[str, bytes | bytearray]: ...  # the raw data of each input's last frame
 
     def fields(self, name: str) -> dict[str, Any] | None: ...
+
+    def reader(self, items: Iterable[tuple[str, str]]) -> Callable[[], tuple[Any, ...] | None]: ...
 
     def receive(self, now_s: float, timeout_s: float = 0.0, until: str | None = None) -> list[Any]: ...
 
@@ -84,34 +97,22 @@ class BcuNode(Generic[PortT]):
         self.period_s = codec.spec(COMMAND).cycle_time_s
         self.status_every = max(1, round(codec.spec(STATUS).cycle_time_s / self.period_s))
         self.bench_cycle_s = codec.spec(CYCLE_INPUT).cycle_time_s
+        self._read = port.reader(MEASURED)
 
     # -- pure-ish core of a cycle ------------------------------------------------------------------
 
-    def _measurements(self) -> Measurements | None:
-        fields = self.port.fields
-        s, v, b, motor = fields("BENCH_Sensor"), fields("BENCH_Vehicle"), fields("BENCH_Battery"), fields("BENCH_Motor")
-        if s is None or v is None or b is None or motor is None:
-            return None
-        return Measurements(
-            s["master_cylinder_bar"],
-            v["speed_kmh"],
-            v["motor_speed_rad_s"],
-            v["ratio"],
-            b["soc_pct"],
-            b["charge_limit_w"],
-            motor["regen_actual_nm"],
-        )
-
     def decide(self, now_s: float) -> Command:
         """One BCU cycle after the inputs were received: supervision, then the algorithm or fail-safe."""
-        self.port.supervisor.poll(now_s)
+        sup = self.port.supervisor
+        sup.poll(now_s)
         self.stats.cycles += 1
-        m = self._measurements()
-        if not self.port.supervisor.healthy or m is None:
+        t = self._read()  # MEASURED's fields of the newest frames, in one compiled read
+        m: Measurements | None = None if t is None else _new_tuple(Measurements, t)  # Measurements(*t), minus a call
+        if not sup.healthy or m is None:
             if self.mode != MODE_FAILSAFE and self.mode != MODE_INIT:
                 self.log.warning(
                     "BCU: fail-safe (%s): no regen, front pressure follows the master cylinder",
-                    self.port.supervisor.faults,
+                    sup.faults,
                 )
             self.mode = MODE_INIT if self.mode == MODE_INIT and m is None else MODE_FAILSAFE
             self.stats.failsafe_cycles += 1
@@ -142,8 +143,8 @@ class BcuNode(Generic[PortT]):
         }
 
     def status_fields(self) -> dict[str, Any]:
-        f = self.port.supervisor.active_faults()
-        counts = self.port.supervisor.counts()
+        sup = self.port.supervisor
+        f = sup.active_faults()
         return {
             "mode": self.mode,
             "algorithm_ii": 0 if self.algorithm == "I" else 1,
@@ -153,7 +154,7 @@ class BcuNode(Generic[PortT]):
             "dlc_error": "dlc" in f,
             "sensor_invalid": "invalid" in f,
             "regen_active": self.last_command.regen_torque_nm > 0.0,
-            "fault_count": min(255, counts["episodes"]),
+            "fault_count": min(255, sup.episodes),
         }
 
     def lockstep_cycle(self, cycle: int, wait_s: float = 0.0, timer: bool = False) -> bool:

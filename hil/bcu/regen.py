@@ -106,6 +106,7 @@ class Command(NamedTuple):
 
 
 PASS_THROUGH = Command(0.0, 0.0, False, 0.0, 0.0)
+_new = tuple.__new__
 ALGORITHMS = ("I", "II")
 BLENDINGS = ("closed", "open")
 
@@ -158,32 +159,44 @@ def command(p: RegenParams, g: BrakeGeometry, m: Measurements, algorithm: str, b
         raise ValueError(f"algorithm must be 'I' or 'II', got {algorithm!r}")
     if blending not in BLENDINGS:
         raise ValueError(f"blending must be 'closed' or 'open', got {blending!r}")
-    if not all(math.isfinite(x) for x in m):
+    # the measurements once, as locals; all seven checked in turn (all() over a generator cost as much as Fig. 4)
+    master_bar, speed_kmh, motor_rad_s, cvt_ratio, soc_pct, charge_limit_w, regen_actual_nm = m
+    isfinite = math.isfinite
+    if not (
+        isfinite(master_bar)
+        and isfinite(speed_kmh)
+        and isfinite(motor_rad_s)
+        and isfinite(cvt_ratio)
+        and isfinite(soc_pct)
+        and isfinite(charge_limit_w)
+        and isfinite(regen_actual_nm)
+    ):
         # NaN slips through every comparison below; a measurement that is not a number is no basis for regen
-        p_m = m.master_cylinder_bar
-        return PASS_THROUGH._replace(front_pressure_bar=p_m if math.isfinite(p_m) and p_m > 0.0 else 0.0)
-    p_m = m.master_cylinder_bar if m.master_cylinder_bar > 0.0 else 0.0
+        return PASS_THROUGH._replace(
+            front_pressure_bar=master_bar if isfinite(master_bar) and master_bar > 0.0 else 0.0
+        )
+    p_m = master_bar if master_bar > 0.0 else 0.0
     front_per_bar = axle_nm_per_bar(g.front_cylinder_area_m2, g)
     t_front = p_m * front_per_bar
     if p_m < p.brake_detect_bar:
-        return Command(0.0, p_m, True, 0.0, t_front)
-    t_m = motor_regen_capability_nm(p, g, m.motor_speed_rad_s)
-    t_reg = w1_soc(p, m.soc_pct) * w2_speed(p, m.vehicle_speed_kmh) * t_m
-    if m.motor_speed_rad_s > 0.0:
-        battery_nm = (m.charge_limit_w if m.charge_limit_w > 0.0 else 0.0) / m.motor_speed_rad_s
+        return _new(Command, (0.0, p_m, True, 0.0, t_front))  # Command(...) without its Python-level __new__
+    t_m = motor_regen_capability_nm(p, g, motor_rad_s)
+    t_reg = w1_soc(p, soc_pct) * w2_speed(p, speed_kmh) * t_m
+    if motor_rad_s > 0.0:
+        battery_nm = (charge_limit_w if charge_limit_w > 0.0 else 0.0) / motor_rad_s
         t_reg = t_reg if t_reg < battery_nm else battery_nm
     else:
         t_reg = 0.0
-    gear = m.cvt_ratio * g.final_drive_ratio
+    gear = cvt_ratio * g.final_drive_ratio
     t_r = gear * t_reg
     if algorithm == "I" and t_r > t_front:
         t_r = t_front
         t_reg = t_r / gear
     applied = t_r
     if blending == "closed":  # what the wheels got last cycle, and never more than is asked now
-        actual = gear * m.regen_actual_nm
+        actual = gear * regen_actual_nm
         applied = actual if actual < t_r else t_r
         applied = applied if applied > 0.0 else 0.0
     dp = applied / front_per_bar  # eq. (3): (T_R / 2) / (A mu 2 r)
     p_f = p_m - dp
-    return Command(t_reg, p_f if p_f > 0.0 else 0.0, True, t_r, t_front)
+    return _new(Command, (t_reg, p_f if p_f > 0.0 else 0.0, True, t_r, t_front))

@@ -27,7 +27,8 @@ from hil.bcu.regen import BrakeGeometry
 from hil.config import BenchConfig, VehicleConfig
 from hil.errors import HilError
 from hil.faults import Fault
-from hil.io.can.bus import BusSettings, open_bus
+from hil.io.can import handover
+from hil.io.can.bus import BusSettings, known_interfaces, open_bus
 from hil.io.can.codec import Codec
 from hil.io.can.port import CanPort
 from hil.runtime.bench import CYCLE_MESSAGE, INPUTS, MONITORED, Peer
@@ -247,7 +248,7 @@ def refuse_a_bcu_answering(port: CanPort, settings: BusSettings, cycles: int = C
     (no regen, pass-through) rather than act on a made-up value. The probes carry alive counters of
     their own (the bench's start at 0 with its first cycle), stay out of the CAN log, and leave the
     port's supervision as it was unless a BCU answered. Our spawned BCU opens the bus after the check,
-    so it never sees them. An external BCU is expected on the channel, and an embedded one's virtual
+    so it never sees them. An external BCU is expected on the channel, and an embedded one's in-process
     bus is private to the process: neither is checked."""
     before = {n: port.arrivals.get(n, 0) for n in (*INPUTS, *MONITORED)}
     tap, port.tap = port.tap, None
@@ -272,9 +273,14 @@ def refuse_a_bcu_answering(port: CanPort, settings: BusSettings, cycles: int = C
 # -- the links ---------------------------------------------------------------------------------------
 
 
-def embedded_settings() -> BusSettings:
-    """A fresh in-process virtual channel for the bench and its embedded BCU."""
-    return BusSettings("virtual", f"hil-bench-{os.getpid()}-{next(_embedded_ids)}")
+def embedded_settings(interface: str = handover.INTERFACE) -> BusSettings:
+    """A fresh in-process channel for the bench and its embedded BCU: hil_handover (hil/io/can/handover.py),
+    the same frames as python-can's `virtual` (which `interface` may name) without its copies. An install
+    that predates its entry point (pip install -e . registers it) gets `virtual`, with a warning."""
+    if interface == handover.INTERFACE and interface not in known_interfaces():
+        log.warning("python-can has no %s interface (reinstall hil-bench to register it): the virtual one", interface)
+        interface = "virtual"
+    return BusSettings(interface, f"hil-bench-{os.getpid()}-{next(_embedded_ids)}")
 
 
 def _embedded_lockstep(r: LinkRequest) -> BcuLink:

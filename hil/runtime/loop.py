@@ -7,17 +7,22 @@ import gc
 import logging
 import math
 import os
+import sys
 import threading
 import time
 from array import array
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 from hdrh.histogram import HdrHistogram
 
 from hil.config import RealtimeConfig
 from hil.runtime.bench import BenchCore, Peer
+
+if TYPE_CHECKING:
+    import can
 
 log = logging.getLogger("hil.loop")
 
@@ -230,8 +235,10 @@ def handshake(
 def wait_for_bcu(core: BenchCore, timeout_s: float, stop: threading.Event | None = None) -> None:
     """Realtime start: at rest, send the bench's frames every CAN period until the BCU's commands pass
     supervision, so a scenario's clock starts with a live BCU (a spawned one may take seconds to start)."""
-    period = core.can_period_s
-    t0 = time.monotonic()
+    # on a Ticker, not paced by read()'s timeout: a bus that hands the bench its own frames back
+    # (udp_multicast) ends that wait at once, and the bench would flood it until the BCU is up
+    ticker = Ticker(core.can_period_s, stop=stop)
+    t0 = ticker.start
     while not core.bcu_healthy:
         now = time.monotonic() - t0
         if now > timeout_s:
@@ -241,8 +248,10 @@ def wait_for_bcu(core: BenchCore, timeout_s: float, stop: threading.Event | None
         if stop is not None and stop.is_set():
             return
         core.write()
-        core.read(now, timeout_s=period)
+        core.read(now)
         core.update(now)
+        ticker.advance()
+        ticker.wait()
     core.restart_cycles(time.monotonic() - t0)  # the run's clock starts now
 
 
@@ -259,7 +268,8 @@ def run_lockstep(
     timing = Timing("lockstep")
     n = core.steps_per_cycle
     wall0 = time.perf_counter()
-    for k in range(steps):
+    k = 0
+    while k < steps:
         if stop is not None and stop.is_set():
             break
         if k % n == 0:
@@ -269,8 +279,11 @@ def run_lockstep(
                     f"the BCU did not answer CAN cycle {core.cycles - 1} (t = {now:.2f} s) within {reply_timeout_s:g} s"
                 )
             timing.cycles += 1
-        core.step()
-        timing.steps += 1
+        # the steps up to the next CAN cycle, record row or the end, in one call (the compiled plant's batch)
+        m = min(n - k % n, steps - k, record_every - core.k % record_every if record is not None else n)
+        core.advance(m)
+        k += m
+        timing.steps += m
         _record(core, record, record_every)
     timing.wall_s = time.perf_counter() - wall0
     return timing
@@ -305,6 +318,114 @@ def prepare_realtime(cfg: RealtimeConfig) -> list[str]:
     return warnings
 
 
+# While the realtime loop runs, a thread that holds the GIL when the loop wakes (the record's writer, an
+# embedded BCU) gives it up within this, not CPython's default 5 ms: well within the spin before a deadline.
+REALTIME_SWITCH_INTERVAL_S = 100e-6
+
+
+@contextmanager
+def switch_interval(interval_s: float) -> Iterator[None]:
+    """The GIL's switch interval at most interval_s while inside; the process's own again after."""
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(min(old, interval_s))
+    try:
+        yield
+    finally:
+        sys.setswitchinterval(old)
+
+
+# A cycle's frames leave this far apart, each on its own time from the deadline as a minimal sender's one
+# frame: a send's time varies (udp_multicast here: 13 us at the median, 50 us at p99), and back to back every
+# frame after the first would carry the variation of all the sends before it. A real bus spaces them more
+# (a frame takes 100-270 us on the wire at 500 kbit/s): there this only queues them.
+FRAME_SPACING_S = 50e-6
+
+
+class CycleFrames:
+    """A CAN cycle's frames written ahead of its deadline and put on the wire at it.
+
+    write() runs BenchCore.write() with the port's bus and tap standing in here: the frames are encoded,
+    counted and passed through the port's frame faults as ever, and kept, in CAN-id order (stable), the
+    order a controller's arbitration sends frames queued together (BENCH_Sensor first); release() sends
+    them on the real bus, FRAME_SPACING_S apart from the deadline, and hands each to the port's tap (the
+    CAN log, in the order on the wire). So at the deadline only the sends are left, and every frame
+    leaves at the same offset in each cycle it is due in, whatever the encoding took and whichever slower
+    frames are due too. Lockstep keeps the bench's own order: there the sensor frame closes the cycle."""
+
+    def __init__(self, core: BenchCore) -> None:
+        self._core = core
+        self._port = core.port
+        self._bus = core.port.bus
+        self._tap: Callable[[can.Message], None] | None = None
+        self._frames: list[can.Message] = []
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        """The port's bus.send() while write() runs."""
+        self._frames.append(msg)
+
+    def write(self) -> None:
+        port = self._port
+        self._tap, port.tap = port.tap, None
+        port.bus = cast("can.BusABC", self)
+        try:
+            self._core.write()
+        finally:
+            port.bus, port.tap = self._bus, self._tap
+        self._frames.sort(key=_frame_id)
+
+    def release(self, deadline: float | None = None) -> None:
+        """Send the frames written, the i-th of them no sooner than deadline + i * FRAME_SPACING_S (spinning to
+        it), or all at once without a deadline."""
+        send, tap = self._bus.send, self._tap
+        clock = time.monotonic
+        for i, msg in enumerate(self._frames):
+            if deadline is not None:
+                at = deadline + i * FRAME_SPACING_S
+                while clock() < at:
+                    pass
+            send(msg)
+            if tap is not None:
+                tap(msg)
+        self._frames.clear()
+
+
+def _frame_id(msg: can.Message) -> int:
+    return msg.arbitration_id
+
+
+class HeldForRecord:
+    """The record's rows and the CAN log's frames (the port's tap) of a CAN cycle, held by the realtime loop
+    and handed over by flush() once the cycle's frames are out: a hand-over can wake the record's writer
+    thread, which then takes the GIL at the loop's next sleep or socket call; it must not be among the
+    cycle's frames or in the sleep before its deadline. Nothing is changed or reordered, only delayed."""
+
+    def __init__(self, core: BenchCore, record: Recorder | None) -> None:
+        self._port = core.port
+        self._record = record
+        self._tap = core.port.tap
+        self.rows: list[tuple[float, ...]] = []
+        self._frames: list[can.Message] = []
+        if self._tap is not None:
+            self._port.tap = self._frames.append
+
+    def flush(self) -> None:
+        tap, record = self._tap, self._record
+        if tap is not None and self._frames:
+            for msg in self._frames:
+                tap(msg)
+            self._frames.clear()
+        if record is not None and self.rows:
+            for row in self.rows:
+                record(row)
+            self.rows.clear()
+
+    def close(self) -> None:
+        """Everything held handed over, and the port's own tap back."""
+        self.flush()
+        if self._tap is not None:
+            self._port.tap = self._tap
+
+
 def run_realtime(
     core: BenchCore,
     steps: int | None,
@@ -317,7 +438,12 @@ def run_realtime(
 ) -> Timing:
     """Absolute monotonic deadlines, sleep then spin; the BCU's newest frames are applied each CAN cycle
     without waiting for them. steps None runs until stop is set. speed > 1 runs the simulated clock
-    faster than the wall clock (a replay at --speed 2), < 1 slower; lateness is in wall time."""
+    faster than the wall clock (a replay at --speed 2), < 1 slower; lateness is in wall time.
+
+    A CAN cycle's frames are written when the previous cycle's last step is done (their values are
+    that step's, as they would be at the deadline) and put on the wire at the cycle's deadline in CAN-id
+    order, before anything else of the cycle (CycleFrames); then the BCU's frames are read and applied,
+    the cycle's first plant step runs, and the record gets the cycle's rows and frames (HeldForRecord)."""
     if not MIN_SPEED <= speed <= MAX_SPEED:  # NaN fails too; below the minimum a step sleeps for minutes
         raise ValueError(f"speed must be within {MIN_SPEED:g}..{MAX_SPEED:g}, got {speed!r}")
     timing = Timing("realtime")
@@ -326,19 +452,42 @@ def run_realtime(
     ticker = Ticker(core.dt / speed, cfg.spin_s, cfg.max_catchup_steps)  # one plant step of wall time
     k = 0
     late = timing.lateness_us.add
-    while (steps is None or k < steps) and not (stop is not None and stop.is_set()):
-        wake, behind = ticker.wait()
-        late(behind * 1e6)
-        if k % n == 0:
-            core.cycle(wake - ticker.start)
-            timing.cycles += 1
-        core.step()
-        k += 1
-        _record(core, record, record_every)
-        if on_second is not None and k % per_second == 0:
-            on_second(core)
-        if ticker.advance():
-            timing.overruns += 1
+    frames = CycleFrames(core)
+    held = HeldForRecord(core, record)
+    rows = held.rows
+
+    def going() -> bool:
+        return (steps is None or k < steps) and not (stop is not None and stop.is_set())
+
+    try:
+        with switch_interval(REALTIME_SWITCH_INTERVAL_S):
+            if going():
+                frames.write()
+            while going():
+                wake, behind = ticker.wait()
+                late(behind * 1e6)
+                cycle = k % n == 0
+                if cycle:
+                    frames.release(ticker.deadline)
+                    now = wake - ticker.start
+                    core.read(now)
+                    core.update(now)
+                    timing.cycles += 1
+                core.step()
+                k += 1
+                if record is not None and core.k % record_every == 0:
+                    rows.append(core.record_row())  # sampled now, handed over after the next cycle's frames
+                if cycle:
+                    held.flush()  # the writer has until the next cycle's deadline
+                if on_second is not None and k % per_second == 0:
+                    on_second(core)
+                if k % n == 0 and going():
+                    frames.write()  # the next cycle's, in this step's slack
+                if ticker.advance():
+                    timing.overruns += 1
+        frames.release()  # written, then a stop came before their deadline: out now, as the CAN log has them
+    finally:
+        held.close()
     timing.steps = k
     timing.catchup_steps, timing.skipped_steps = ticker.catchups, ticker.skipped
     timing.wall_s = time.monotonic() - ticker.start

@@ -1,4 +1,8 @@
-"""Encode and decode the bench/BCU frames through cantools from the one DBC, with AUTOSAR E2E profile 2.
+"""Encode and decode the bench/BCU frames from the one DBC, with AUTOSAR E2E profile 2.
+
+cantools parses the DBC and is the reference codec (`Codec.reference_encode`, `reference_decode`); the
+frames themselves go through a codec generated from it at load (hil/io/can/generated.py), which
+tests/unit/io/can/test_generated_codec.py holds to the reference bit for bit.
 
 Profile 2's CRC is CRC-8/AUTOSAR (poly 0x2F) over bytes 1.. and the counter's data ID, put in byte 0:
 the layout cantools.autosar implements, with the CRC from fastcrc (compiled; cantools' crccheck loop
@@ -12,24 +16,28 @@ import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any
 
 import cantools
 from cantools.database.can import Message, Signal
-from fastcrc.crc8 import autosar as crc8_autosar
 
 from hil.data import project_dir
 from hil.errors import PATH_CHARS, DbcError, excerpt, is_file, one_line
+from hil.io.can import generated
+from hil.io.can.frame import COUNTER_MODULO, Decoded, FrameError, profile2_crc
 
-__all__ = ["Codec", "Decoded", "FrameError", "MessageSpec", "UnknownMessage", "load_database", "profile2_crc"]
+__all__ = [
+    "COUNTER_MODULO",
+    "Codec",
+    "Decoded",
+    "FrameError",
+    "MessageSpec",
+    "UnknownMessage",
+    "load_database",
+    "profile2_crc",
+]
 
 DEFAULT_DBC = project_dir("dbc") / "hil_bench.dbc"
-COUNTER_MODULO = 16
-
-
-def profile2_crc(payload: bytes | bytearray, data_id: int) -> int:
-    """E2E profile 2 CRC of a payload (byte 0, the CRC's own place, is not covered)."""
-    return crc8_autosar(bytes(payload[1:]) + bytes((data_id,)))
 
 
 class UnknownMessage(DbcError, KeyError):
@@ -80,14 +88,6 @@ def _why(e: cantools.database.UnsupportedDatabaseFormatError) -> str:
     return one_line(first, CANTOOLS_MESSAGE_CHARS)
 
 
-class FrameError(ValueError):
-    """A received frame that must not be used: `kind` is "dlc", "crc" or "unknown"."""
-
-    def __init__(self, kind: str, message: str) -> None:
-        super().__init__(message)
-        self.kind = kind
-
-
 @dataclass(frozen=True)
 class MessageSpec:
     """One DBC message, with what the codec derives from it once."""
@@ -108,13 +108,6 @@ class MessageSpec:
     @property
     def e2e(self) -> bool:
         return self.crc_signal is not None
-
-
-class Decoded(NamedTuple):
-    name: str
-    values: dict[str, float]  # payload signals; NaN where the frame says "not available"
-    counter: int | None
-    in_range: bool  # every value available and within its DBC [min|max] (raw codes reach past it)
 
 
 def _integer_attribute(message: Message, name: str, lo: int, hi: int) -> int | None:
@@ -205,8 +198,61 @@ def _spec(message: Message, dbc: str) -> MessageSpec:
     )
 
 
+def _reference_encode(spec: MessageSpec, values: Mapping[str, float], counter: int) -> bytes:
+    """Codec.encode through cantools: the reference the generated encoder is held to."""
+    name = spec.name
+    data: dict[str, float] = {}
+    for sig in spec.payload:
+        try:
+            x = float(values[sig])
+        except KeyError:
+            raise ValueError(f"{name}: signal {sig} missing") from None
+        if math.isnan(x):
+            if sig not in spec.sna:
+                raise ValueError(f"{name}: {sig} is NaN and the DBC gives it no SNA value")
+            data[sig] = spec.sna[sig]
+            continue
+        lo, hi = spec.limits[sig]
+        data[sig] = lo if x < lo else (hi if x > hi else x)
+    if spec.e2e:
+        data[spec.counter_signal] = counter % COUNTER_MODULO  # type: ignore[index]
+        data[spec.crc_signal] = 0  # type: ignore[index]
+    # strict=False: the ranges are enforced above (2.5x faster than cantools' own checks)
+    payload = spec.message.encode(data, strict=False)
+    if spec.e2e:
+        k = counter % COUNTER_MODULO
+        payload = bytes((profile2_crc(payload, spec.data_ids[k]),)) + payload[1:]
+    return payload
+
+
+def _reference_decode(spec: MessageSpec, data: bytes | bytearray) -> Decoded:
+    """Codec.decode of a frame of `spec` through cantools: the reference the generated decoder is held to."""
+    if len(data) != spec.length:
+        raise FrameError("dlc", f"{spec.name}: {len(data)} data bytes, the DBC says {spec.length}")
+    counter = None
+    if spec.e2e:
+        counter = data[1] & 0x0F
+        if data[0] != profile2_crc(data, spec.data_ids[counter]):
+            raise FrameError("crc", f"{spec.name}: E2E CRC mismatch (counter {counter})")
+    raw: Mapping[str, float] = spec.message.decode(bytes(data), decode_choices=False)  # type: ignore[assignment]
+    values = {}
+    in_range = True
+    for sig in spec.payload:
+        x = float(raw[sig])
+        if sig in spec.sna and x == spec.sna[sig]:
+            values[sig] = math.nan
+            in_range = False
+            continue
+        values[sig] = x
+        lo, hi = spec.limits[sig]
+        if not lo <= x <= hi:
+            in_range = False
+    return Decoded(spec.name, values, counter, in_range)
+
+
 class Codec:
-    """The DBC loaded once; messages cached by name and by frame id."""
+    """The DBC loaded once; messages cached by name and by frame id, each with its generated encoder and
+    decoder (hil/io/can/generated.py; cantools' where the generator does not cover the message)."""
 
     def __init__(self, dbc: str | Path = DEFAULT_DBC) -> None:
         self.path = Path(dbc)
@@ -225,6 +271,8 @@ class Codec:
         if value is not None and (isinstance(value, bool) or not isinstance(value, int) or not 0 < value <= 10**7):
             raise DbcError(f"{where}: Baudrate {excerpt(str(value))} is not a bit rate (a whole number of bit/s)")
         self.bitrate = value
+        self._encoders = {name: self.encoder(name) for name in self._by_name}
+        self._decoders = {s.frame_id: self.decoder(s.name) for s in self._by_name.values()}
 
     @property
     def specs(self) -> tuple[MessageSpec, ...]:
@@ -246,53 +294,51 @@ class Codec:
         """Payload bytes of message `name`: every payload signal must be given; values outside the
         DBC range are clamped to it (never wrapped), NaN means "not available" where the DBC has an
         SNA value and is an error elsewhere. E2E messages get the counter and their CRC."""
-        spec = self.spec(name)
-        data: dict[str, float] = {}
-        for sig in spec.payload:
-            try:
-                x = float(values[sig])
-            except KeyError:
-                raise ValueError(f"{name}: signal {sig} missing") from None
-            if math.isnan(x):
-                if sig not in spec.sna:
-                    raise ValueError(f"{name}: {sig} is NaN and the DBC gives it no SNA value")
-                data[sig] = spec.sna[sig]
-                continue
-            lo, hi = spec.limits[sig]
-            data[sig] = lo if x < lo else (hi if x > hi else x)
-        if spec.e2e:
-            data[spec.counter_signal] = counter % COUNTER_MODULO  # type: ignore[index]
-            data[spec.crc_signal] = 0  # type: ignore[index]
-        # strict=False: the ranges are enforced above (2.5x faster than cantools' own checks)
-        payload = spec.message.encode(data, strict=False)
-        if spec.e2e:
-            k = counter % COUNTER_MODULO
-            payload = bytes((profile2_crc(payload, spec.data_ids[k]),)) + payload[1:]
-        return payload
+        encode = self._encoders.get(name)
+        if encode is None:
+            self.spec(name)  # raises UnknownMessage
+        return encode(values, counter)  # type: ignore[misc]
 
     def decode(self, frame_id: int, data: bytes | bytearray) -> Decoded:
         """Check length and E2E CRC, then decode; raises FrameError for a frame that must not be used."""
+        decode = self._decoders.get(frame_id)
+        if decode is None:
+            raise FrameError("unknown", f"frame id 0x{frame_id:X} is not in {self.path.name}")
+        return decode(data)
+
+    def reference_encode(self, name: str, values: Mapping[str, float], counter: int = 0) -> bytes:
+        """encode() through cantools, the reference (tests and scripts/bench_codec.py compare the two)."""
+        return _reference_encode(self.spec(name), values, counter)
+
+    def reference_decode(self, frame_id: int, data: bytes | bytearray) -> Decoded:
+        """decode() through cantools, the reference."""
         spec = self._by_id.get(frame_id)
         if spec is None:
             raise FrameError("unknown", f"frame id 0x{frame_id:X} is not in {self.path.name}")
-        if len(data) != spec.length:
-            raise FrameError("dlc", f"{spec.name}: {len(data)} data bytes, the DBC says {spec.length}")
-        counter = None
-        if spec.e2e:
-            counter = data[1] & 0x0F
-            if data[0] != profile2_crc(data, spec.data_ids[counter]):
-                raise FrameError("crc", f"{spec.name}: E2E CRC mismatch (counter {counter})")
-        raw: Mapping[str, float] = spec.message.decode(bytes(data), decode_choices=False)  # type: ignore[assignment]
-        values = {}
-        in_range = True
-        for sig in spec.payload:
-            x = float(raw[sig])
-            if sig in spec.sna and x == spec.sna[sig]:
-                values[sig] = math.nan
-                in_range = False
-                continue
-            values[sig] = x
-            lo, hi = spec.limits[sig]
-            if not lo <= x <= hi:
-                in_range = False
-        return Decoded(spec.name, values, counter, in_range)
+        return _reference_decode(spec, data)
+
+    def encoder(self, name: str, inputs: generated.Inputs | None = None) -> generated.Encoder:
+        """A compiled encoder of message `name`: `encoder(values, counter)` is encode(name, values, counter)
+        for values keyed by signal name; with `inputs`, each payload signal's value is read under its
+        key there and converted by its function first (the signal map's fields: no dict in between).
+        Whatever it cannot encode as it is goes to the reference, which raises or encodes as before."""
+        spec = self.spec(name)
+
+        def reference(values: Mapping[str, Any], counter: int) -> bytes:
+            if inputs is not None:  # the fields as the signal map converts them, then the reference
+                values = {
+                    sig: values[key] if convert is None else convert(values[key])
+                    for sig, (key, convert) in inputs.items()
+                }
+            return _reference_encode(spec, values, counter)
+
+        return generated.encoder(spec, reference, inputs) if generated.supported(spec) else reference
+
+    def decoder(self, name: str) -> generated.Decoder:
+        """The compiled decoder of message `name`: `decoder(data)` is decode(its frame id, data)."""
+        spec = self.spec(name)
+
+        def reference(data: bytes | bytearray) -> Decoded:
+            return _reference_decode(spec, data)
+
+        return generated.decoder(spec, reference) if generated.supported(spec) else reference

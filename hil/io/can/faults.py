@@ -166,7 +166,8 @@ class FrameFaults:
         self._silence_rx: _Selector | None = None
         self.held_rx: list[tuple[float, can.Message]] = []  # rx delay: (due time, frame), in arrival order
         self.hits: dict[str, int] = {}  # frames hit, by FrameFault.key, since the port was made
-        self._idle = True
+        # no fault active: the port takes its fast path (an attribute, not a property: read on every frame)
+        self.idle = True
 
     # -- control -----------------------------------------------------------------------------------
 
@@ -262,12 +263,7 @@ class FrameFaults:
         self._update()
 
     def _update(self) -> None:
-        self._idle = not (self._tx or self._rx or self.babble or self._silence_tx or self._silence_rx)
-
-    @property
-    def idle(self) -> bool:
-        """No fault active: the port takes its fast path."""
-        return self._idle
+        self.idle = not (self._tx or self._rx or self.babble or self._silence_tx or self._silence_rx)
 
     def active(self) -> tuple[FrameFault, ...]:
         """The active faults: tx, rx, babble, then the silences."""

@@ -11,8 +11,41 @@ import can
 
 from hil.io.can.codec import COUNTER_MODULO, Codec, Decoded, FrameError
 from hil.io.can.faults import FrameFaults
-from hil.io.can.signals import SignalMap
+from hil.io.can.generated import Decoder
+from hil.io.can.signals import MessageMap, SignalMap
 from hil.io.can.supervision import Supervisor
+
+_new_message = can.Message.__new__
+
+
+class _Tx:
+    """A message a port sends by its fields: its signal map, and the alive counter of its next frame."""
+
+    __slots__ = ("map", "counter")
+
+    def __init__(self, m: MessageMap) -> None:
+        self.map = m
+        self.counter = 0
+
+
+def tx_message(frame_id: int, data: bytes | bytearray, timestamp: float) -> can.Message:
+    """The can.Message of a frame a port sends: `can.Message(timestamp=timestamp, arbitration_id=frame_id,
+    is_extended_id=False, data=data, is_rx=False)`, its attributes set here: its __init__ (a third of a
+    frame's send on the in-process bus) converts and checks what is right already."""
+    msg = _new_message(can.Message)
+    msg.timestamp = timestamp
+    msg.arbitration_id = frame_id
+    msg.is_extended_id = False
+    msg.is_remote_frame = False
+    msg.is_error_frame = False
+    msg.channel = None
+    msg.dlc = len(data)
+    msg.data = bytearray(data)
+    msg.is_fd = False
+    msg.is_rx = False
+    msg.bitrate_switch = False
+    msg.error_state_indicator = False
+    return msg
 
 
 class CyclicMessage:
@@ -72,12 +105,14 @@ class CanPort:
         self.log = log or logging.getLogger(f"hil.can.{who}")
         names = tuple(inputs)
         self.supervisor = Supervisor((codec.spec(n) for n in names), who, timeout_cycles, recovery_frames, log=self.log)
-        self._inputs = {codec.spec(n).frame_id: codec.spec(n) for n in names}
-        self._monitor = {codec.spec(n).frame_id: codec.spec(n) for n in monitor}
+        # by frame id: the message's name and its compiled decoder (what codec.decode would dispatch to)
+        self._inputs = {codec.spec(n).frame_id: (n, codec.decoder(n)) for n in names}
+        self._monitor = {codec.spec(n).frame_id: (n, codec.decoder(n)) for n in monitor}
         self.tap = tap
         self.e2e_errors = 0
         self.latest: dict[str, Decoded] = {}  # newest usable frame of each input
-        self._tx_counter: dict[str, int] = {}
+        self._tx = {name: _Tx(m) for name, m in self._maps.items()}  # the signal map's messages
+        self._tx_counter: dict[str, int] = {}  # the alive counters of any other message sent
         self._cyclic: list[CyclicMessage] = []
         self.faults = FrameFaults(codec)
         self._babble = self.faults.babble  # the very dict: tick()'s one check
@@ -86,10 +121,17 @@ class CanPort:
         self.frames_dropped = 0  # frames a tx fault (drop, silence) kept off the wire
         self.frames_delayed = 0  # frames send() gave a tx delay to hold (counted again in frames_tx when out)
         self.arrivals: dict[str, int] = {}  # frames of each input and monitored message, good or bad
-        self.last_arrival: dict[str, bytes] = {}  # the newest one's data as received (before rx faults)
+        # the newest one's data as received (before rx faults): the frame's own data object, not a copy (no
+        # one changes it after: an rx fault changes a copy of the frame)
+        self.last_arrival: dict[str, bytes | bytearray] = {}
 
     def next_counter(self, name: str) -> int:
         """The alive counter for the next frame of `name` (and advance it)."""
+        tx = self._tx.get(name)
+        if tx is not None:
+            k = tx.counter
+            tx.counter = (k + 1) % COUNTER_MODULO
+            return k
         k = self._tx_counter.get(name, 0)
         self._tx_counter[name] = (k + 1) % COUNTER_MODULO
         return k
@@ -125,7 +167,7 @@ class CanPort:
 
     def _put(self, frame_id: int, data: bytes, timestamp: float) -> None:
         """One frame on the wire, counted and tapped."""
-        msg = can.Message(timestamp=timestamp, arbitration_id=frame_id, is_extended_id=False, data=data, is_rx=False)
+        msg = tx_message(frame_id, data, timestamp)
         self.bus.send(msg)
         self.frames_tx += 1
         if self.tap is not None:
@@ -147,7 +189,42 @@ class CanPort:
         self, name: str, fields: Mapping[str, Any], counter: int | None = None, timestamp: float = 0.0
     ) -> int | None:
         """send() of named field values (hil/io/can/signals.py converts them to the DBC's units)."""
-        return self.send(name, self._maps[name].to_wire(fields), counter, timestamp)
+        tx = self._tx[name]
+        m = tx.map
+        if not self.faults.idle:
+            return self.send(name, m.to_wire(fields), counter, timestamp)
+        # no fault: the fields go straight into the frame (MessageMap.encode), what send() would put out
+        k = tx.counter if counter is None else counter
+        try:
+            data = m.encode(fields, k)
+        except Exception:  # noqa: BLE001 -- re-raised below, by the way send() goes, with its side effects
+            return self.send(name, m.to_wire(fields), counter, timestamp)
+        if counter is None:
+            tx.counter = (k + 1) % COUNTER_MODULO
+        # _put(frame_id, data, timestamp) with tx_message() inlined: every frame of a run without faults
+        msg = _new_message(can.Message)
+        msg.timestamp = timestamp
+        msg.arbitration_id = m.frame_id
+        msg.is_extended_id = False
+        msg.is_remote_frame = False
+        msg.is_error_frame = False
+        msg.channel = None
+        msg.dlc = m.length  # len(data): the DBC's, which encode() always makes
+        msg.data = bytearray(data)
+        msg.is_fd = False
+        msg.is_rx = False
+        msg.bitrate_switch = False
+        msg.error_state_indicator = False
+        self.bus.send(msg)
+        self.frames_tx += 1
+        if self.tap is not None:
+            self.tap(msg)
+        return k
+
+    def reader(self, items: Iterable[tuple[str, str]]) -> Callable[[], tuple[Any, ...] | None]:
+        """A compiled read() of (message, field) items out of the newest usable frames: the tuple of the
+        fields' values, as fields() gives them, or None while a message has had no usable frame."""
+        return self.signals.reader(items, self.latest)
 
     def fields(self, name: str) -> dict[str, Any] | None:
         """The newest usable frame of `name` as named fields; None before the first one."""
@@ -190,54 +267,77 @@ class CanPort:
         faults = self.faults
         arrivals = self.arrivals
         last_arrival = self.last_arrival
+        inputs = self._inputs
+        recv = self.bus.recv
+        frame_ok = self.supervisor.frame_ok
+        latest = self.latest
         if faults.held_rx:
             self._release(now_s, got)
         while True:
-            msg = self.bus.recv(wait)
+            msg = recv(wait)
             if msg is None:
                 break
             wait = 0.0 if until is None else timeout_s
-            spec = self._inputs.get(msg.arbitration_id)
-            if spec is None:
-                watched = self._monitor.get(msg.arbitration_id)
+            frame_id = msg.arbitration_id
+            entry = inputs.get(frame_id)
+            if entry is None:
+                watched = self._monitor.get(frame_id)
                 if watched is not None:
-                    name = watched.name
+                    name = watched[0]
                     arrivals[name] = arrivals.get(name, 0) + 1
-                    last_arrival[name] = bytes(msg.data)
+                    last_arrival[name] = msg.data
                     taken = msg if faults.idle else faults.incoming(msg, now_s)
                     if taken is not None:
                         taken.timestamp = now_s
-                        self._keep_monitored(name, taken)
+                        self._keep_monitored(watched, taken)
                     if name == until:
                         break
                 continue
             if msg.is_error_frame or msg.is_remote_frame:
                 continue
-            name = spec.name
-            arrivals[name] = arrivals.get(name, 0) + 1
-            last_arrival[name] = bytes(msg.data)
+            name = entry[0]
+            data = msg.data
+            try:
+                arrivals[name] += 1
+            except KeyError:  # its first frame
+                arrivals[name] = 1
+            last_arrival[name] = data
             if not faults.idle:
                 taken = faults.incoming(msg, now_s)
                 if taken is None:
                     if name == until:
                         break
                     continue
-                msg = taken
-            self._take(name, msg, now_s, got)
+                self._take(entry, taken, now_s, got)
+            else:  # _take(entry, msg, now_s, got), inlined: this is every frame of a run without faults
+                self.frames_rx += 1
+                if self.tap is not None:
+                    msg.timestamp = now_s  # the node's time base, the same as its own frames'
+                    self.tap(msg)
+                try:
+                    d = entry[1](data)
+                except FrameError as e:
+                    self.e2e_errors += 1
+                    self.supervisor.frame_bad(now_s, name, e.kind)
+                else:
+                    if frame_ok(now_s, name, d[2], d[3]):  # d.counter, d.in_range
+                        latest[name] = d
+                        got.append(d)
             if name == until:
                 break
         if faults.held_rx:
             self._release(now_s, got)
         return got
 
-    def _take(self, name: str, msg: can.Message, now_s: float, got: list[Decoded]) -> None:
+    def _take(self, entry: tuple[str, Decoder], msg: can.Message, now_s: float, got: list[Decoded]) -> None:
         """An input frame past the rx faults: tapped, decoded, supervised, kept and added to `got` if usable."""
         self.frames_rx += 1
         if self.tap is not None:
             msg.timestamp = now_s  # the node's time base, the same as its own frames'
             self.tap(msg)
+        name = entry[0]
         try:
-            d = self.codec.decode(msg.arbitration_id, msg.data)
+            d = entry[1](msg.data)
         except FrameError as e:
             self.e2e_errors += 1
             self.supervisor.frame_bad(now_s, name, e.kind)
@@ -249,20 +349,20 @@ class CanPort:
     def _release(self, now_s: float, got: list[Decoded]) -> None:
         """Take the frames an rx delay held that are due at now_s, in arrival order."""
         for msg in self.faults.release(now_s):
-            spec = self._inputs.get(msg.arbitration_id)
-            if spec is not None:
-                self._take(spec.name, msg, now_s, got)
+            entry = self._inputs.get(msg.arbitration_id)
+            if entry is not None:
+                self._take(entry, msg, now_s, got)
             else:
                 watched = self._monitor[msg.arbitration_id]
                 msg.timestamp = now_s
-                self._keep_monitored(watched.name, msg)
+                self._keep_monitored(watched, msg)
 
-    def _keep_monitored(self, name: str, msg: can.Message) -> None:
+    def _keep_monitored(self, entry: tuple[str, Decoder], msg: can.Message) -> None:
         self.frames_rx += 1
         if self.tap is not None:
             self.tap(msg)
         try:
-            self.latest[name] = self.codec.decode(msg.arbitration_id, msg.data)
+            self.latest[entry[0]] = entry[1](msg.data)
         except FrameError:
             self.e2e_errors += 1
 

@@ -16,7 +16,8 @@ from typing import Any, NamedTuple
 
 from hil import units
 from hil.errors import DbcError
-from hil.io.can.codec import Codec, MessageSpec
+from hil.io.can import generated
+from hil.io.can.codec import Codec, Decoded, MessageSpec
 
 
 def _same(x: float) -> float:
@@ -29,6 +30,20 @@ def _flag_from_wire(x: float) -> bool:
 
 def _int_from_wire(x: float) -> int:
     return int(x)
+
+
+# the compiled mappings and encoders write these out rather than call them (a call per field of every
+# frame); each expression is its function's body (tests/unit/io/can/test_signals.py holds them equal)
+INLINE: dict[Callable[[Any], Any], str] = {
+    _flag_from_wire: "({x} == 1.0)",
+    _int_from_wire: "int({x})",
+    units.rad_s_to_rpm: f"({{x}} / {units.RPM!r})",
+    units.rpm_to_rad_s: f"({{x}} * {units.RPM!r})",
+    units.w_to_kw: "({x} * 1e-3)",
+    units.kw_to_w: "({x} * 1e3)",
+}
+for _fn, _expression in INLINE.items():
+    generated.inline(_fn, _expression)
 
 
 class Field(NamedTuple):
@@ -90,33 +105,31 @@ FIELDS: dict[str, tuple[Field, ...]] = {
 
 
 class MessageMap:
-    """One message's fields: named values to the DBC's signals and back (on every frame: the identity
-    conversions are skipped, not called)."""
+    """One message's fields: named values to the DBC's signals and back, and the fields straight into a
+    frame (`encode`). All three are compiled once from the fields (hil/io/can/generated.py): on every
+    frame the identity conversions are skipped, not called, and no loop or dict is built in between."""
 
-    __slots__ = ("name", "spec", "fields", "_to", "_from")
+    __slots__ = ("name", "spec", "frame_id", "length", "fields", "to_wire", "from_wire", "encode")
 
-    def __init__(self, spec: MessageSpec, fields: tuple[Field, ...]) -> None:
+    def __init__(self, spec: MessageSpec, fields: tuple[Field, ...], codec: Codec) -> None:
         self.name = spec.name
         self.spec = spec
+        self.frame_id = spec.frame_id
+        self.length = spec.length  # of every frame encode() makes
         self.fields = fields
-        self._to = tuple((f.signal, f.name, None if f.to_wire is _same else f.to_wire) for f in fields)
-        self._from = tuple((f.signal, f.name, None if f.from_wire is _same else f.from_wire) for f in fields)
-
-    def to_wire(self, values: Mapping[str, Any]) -> dict[str, float]:
-        """Named values (every field of the message) as the DBC's physical values."""
-        out: dict[str, float] = {}
-        for signal, name, convert in self._to:
-            x = values[name]
-            out[signal] = x if convert is None else convert(x)
-        return out
-
-    def from_wire(self, values: Mapping[str, float]) -> dict[str, Any]:
-        """A decoded frame's values as named fields; NaN ("not available") stays NaN."""
-        out: dict[str, Any] = {}
-        for signal, name, convert in self._from:
-            x = values[signal]
-            out[name] = x if convert is None or x != x else convert(x)
-        return out
+        to = tuple((f.name, f.signal, None if f.to_wire is _same else f.to_wire) for f in fields)
+        back = tuple((f.signal, f.name, None if f.from_wire is _same else f.from_wire) for f in fields)
+        # to_wire(values): named values (every field of the message) as the DBC's physical values
+        self.to_wire: Callable[[Mapping[str, Any]], dict[str, float]] = generated.mapping(
+            to, False, f"{spec.name} to_wire"
+        )
+        # from_wire(values): a decoded frame's values as named fields; NaN ("not available") stays NaN
+        self.from_wire: Callable[[Mapping[str, float]], dict[str, Any]] = generated.mapping(
+            back, True, f"{spec.name} from_wire"
+        )
+        # encode(fields, counter): codec.encode(name, to_wire(fields), counter), in one compiled step
+        inputs = {signal: (name, convert) for name, signal, convert in to}
+        self.encode: generated.Encoder = codec.encoder(spec.name, inputs)
 
 
 class SignalMap:
@@ -139,10 +152,24 @@ class SignalMap:
                     f"{codec.path}: {name} has signals {', '.join(spec.payload)}; the bench expects "
                     f"{', '.join(f.signal for f in message_fields)}"
                 )
-            self.maps[name] = MessageMap(spec, message_fields)
+            self.maps[name] = MessageMap(spec, message_fields, codec)
 
     def __getitem__(self, name: str) -> MessageMap:
         return self.maps[name]
+
+    def reader(
+        self, items: Iterable[tuple[str, str]], latest: Mapping[str, Decoded]
+    ) -> Callable[[], tuple[Any, ...] | None]:
+        """A compiled read() of named fields, (message, field) items, out of the newest decoded frames
+        in `latest` (a port's, read at each call): the tuple of what each message's from_wire() would give
+        for them, or None while a message has no frame. One call where a field dict a message was built."""
+        compiled = []
+        for message, name in items:
+            f = next((f for f in self.maps[message].fields if f.name == name), None)
+            if f is None:
+                raise KeyError(f"{message} has no field {name}")
+            compiled.append((message, f.signal, None if f.from_wire is _same else f.from_wire))
+        return generated.reader(tuple(compiled), latest, "reader")
 
 
 MAX_SEND_PERIOD = 100_000  # base cycles before a node's send pattern repeats (10 ms cycles: over 16 min)
@@ -174,7 +201,8 @@ class SendSchedule:
                 f"cycles of {base_period_s * 1e3:g} ms (at most {MAX_SEND_PERIOD})"
             )
         self._due = tuple(tuple(s.name for s, n in zip(self.specs, self.every) if k % n == 0) for k in range(period))
+        self._period = period
 
     def due(self, cycle: int) -> tuple[str, ...]:
         """The names of the messages sent in base cycle `cycle` (counted from 0)."""
-        return self._due[cycle % len(self._due)]
+        return self._due[cycle % self._period]

@@ -25,7 +25,15 @@ def _key(f: Fault) -> str:
     return str(f.name).lower()
 
 
-@dataclass
+# Flag's truth, `in`, `&` and `|` are Python-level enum calls (a quarter of a microsecond each, several a
+# frame); per frame the supervisor compares with NONE (a zero Flag is that one member) and works on the
+# flags' integer values
+_NONE = Fault.NONE
+_KINDS = tuple((f._value_, _key(f)) for f in Fault if f)  # each fault's bit and name, in declaration order
+_TIMEOUT = Fault.TIMEOUT._value_
+
+
+@dataclass(slots=True)
 class InputState:
     spec: MessageSpec
     timeout_s: float
@@ -71,14 +79,18 @@ class Supervisor:
         self.max_repeats = int(timeout_cycles) - 1 if max_repeats is None else max_repeats
         self.log = log or logging.getLogger(f"hil.supervision.{who}")
         self._started = False
+        self._faulted = len(self.inputs)  # inputs whose fault is not NONE (all, until their first frames)
+        # only while every input is: an attribute, not a property (read every cycle), set where _faulted changes
+        self.healthy = not self._faulted
 
     # -- events ------------------------------------------------------------------------------------
 
     def frame_ok(self, now_s: float, name: str, counter: int | None, valid: bool = True) -> bool:
         """A frame of input `name` decoded with a good CRC; returns whether its values may be used."""
         st = self.inputs[name]
-        if counter is not None and st.last_counter is not None:
-            delta = (counter - st.last_counter) % COUNTER_MODULO
+        last = st.last_counter
+        if counter is not None and last is not None:
+            delta = (counter - last) % COUNTER_MODULO
             if delta == 0:
                 # the same counter again is never fresh, however long since the last good frame: a frozen
                 # sender keeps sending it, and only a new counter may count as good again
@@ -88,9 +100,9 @@ class Supervisor:
                     # its last frame; counted per frame as stale, never as an E2E error
                     self._fault(st, Fault.STALE, f"alive counter frozen at {counter}")
                 return False
-            fresh = st.last_ok_s is not None and now_s - st.last_ok_s <= st.timeout_s
-            if fresh and delta > self.max_counter_delta:
-                self._fault(st, Fault.COUNTER, f"alive counter jumped {st.last_counter} -> {counter}")
+            # the jump first: freshness matters only to a counter that jumped, which a healthy sender's never does
+            if delta > self.max_counter_delta and st.last_ok_s is not None and now_s - st.last_ok_s <= st.timeout_s:
+                self._fault(st, Fault.COUNTER, f"alive counter jumped {last} -> {counter}")
                 st.last_counter = counter
                 st.repeats = 0
                 return False
@@ -101,9 +113,11 @@ class Supervisor:
             return False
         st.last_ok_s = now_s
         st.good_streak += 1
-        if st.fault and st.good_streak >= self.recovery_frames:
+        if st.fault is not _NONE and st.good_streak >= self.recovery_frames:
             self.log.info("%s: %s recovered after %d good frames", self.who, name, st.good_streak)
             st.fault = Fault.NONE
+            self._faulted -= 1
+            self.healthy = not self._faulted
         return True
 
     def frame_bad(self, now_s: float, name: str, kind: str) -> None:
@@ -114,7 +128,7 @@ class Supervisor:
         """Declare timeouts; call once per cycle."""
         for st in self.inputs.values():
             stale = st.last_ok_s is None or now_s - st.last_ok_s > st.timeout_s
-            if stale and not st.fault & Fault.TIMEOUT:
+            if stale and not st.fault._value_ & _TIMEOUT:
                 self._fault(st, Fault.TIMEOUT, f"no valid frame for {st.timeout_s * 1e3:.0f} ms")
 
     def rebase(self, offset_s: float) -> None:
@@ -126,20 +140,18 @@ class Supervisor:
     # -- state -------------------------------------------------------------------------------------
 
     @property
-    def healthy(self) -> bool:
-        return all(not st.fault for st in self.inputs.values())
-
-    @property
     def faults(self) -> Fault:
-        out = Fault.NONE
+        out = 0
         for st in self.inputs.values():
-            out |= st.fault
-        return out
+            out |= st.fault._value_
+        return Fault(out)
 
     def active_faults(self) -> frozenset[str]:
         """The names of the faults present now ("timeout", "crc", "counter", "stale", "dlc", "invalid")."""
-        f = self.faults
-        return frozenset(_key(k) for k in Fault if k and k in f)
+        out = 0
+        for st in self.inputs.values():
+            out |= st.fault._value_
+        return frozenset(key for bit, key in _KINDS if out & bit)
 
     def counts(self) -> dict[str, int]:
         """Fault events by kind, summed over inputs (waiting for the first frame is not counted)."""
@@ -147,8 +159,16 @@ class Supervisor:
         for st in self.inputs.values():
             for k, n in st.counts.items():
                 total[k] = total.get(k, 0) + n
-        total["episodes"] = sum(st.episodes for st in self.inputs.values())
+        total["episodes"] = self.episodes
         return total
+
+    @property
+    def episodes(self) -> int:
+        """Fault episodes, summed over inputs: counts()["episodes"] without the rest."""
+        n = 0
+        for st in self.inputs.values():
+            n += st.episodes
+        return n
 
     def _fault(self, st: InputState, kind: Fault, why: str) -> None:
         st.good_streak = 0
@@ -157,7 +177,9 @@ class Supervisor:
                 st.counts[_key(kind)] += 1
             return
         st.counts[_key(kind)] += 1
-        if not st.fault:  # a new episode: log it once
+        if st.fault is _NONE:  # a new episode: log it once
             st.episodes += 1
+            self._faulted += 1
+            self.healthy = False
             self.log.warning("%s: input %s faulted (%s): %s", self.who, st.spec.name, _key(kind), why)
         st.fault |= kind

@@ -165,9 +165,12 @@ def test_cvt_desired_ratio_eq11_and_shift_dynamics(car10):
     assert cvt.desired_ratio(cp, w_d, 0.0, 0.279, 5.763) == 2.47  # standstill: low end
     assert cvt.desired_ratio(cp, w_d, 60.0, 0.279, 5.763) == 0.455  # clipped to overdrive
     # eq. (10): the shift rate scales with primary speed, and a belt does not shift at standstill
-    r1 = cvt.ratio_rate_per_s(cp, 1.5, 1.0, 100.0)
-    assert r1 < 0 and cvt.ratio_rate_per_s(cp, 1.5, 1.0, 200.0) == pytest.approx(2 * r1)
+    r1 = cvt.ratio_rate_per_s(cp, 1.5, 1.0, 50.0)
+    assert r1 < 0 and cvt.ratio_rate_per_s(cp, 1.5, 1.0, 75.0) == pytest.approx(1.5 * r1)
     assert cvt.ratio_rate_per_s(cp, 1.5, 1.0, 0.0) == 0.0
+    # ... up to the pulleys' hydraulics' limit, either way (docs/model.md#cvt)
+    assert cvt.ratio_rate_per_s(cp, 1.5, 1.0, 400.0) == -cp.max_ratio_rate_per_s == -1.5
+    assert cvt.ratio_rate_per_s(cp, 0.5, 2.47, 400.0) == 1.5
     assert cvt.ratio_rate_per_s(cp, 2.47, 3.0, 300.0) == 0.0  # at the stop
 
 

@@ -7,10 +7,12 @@ import math
 import shutil
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hil.errors import DbcError
 from hil.io.can.codec import DEFAULT_DBC, Codec
-from hil.io.can.signals import FIELDS, SendSchedule, SignalMap
+from hil.io.can.signals import FIELDS, INLINE, SendSchedule, SignalMap
 from hil.units import RPM
 
 CODEC = Codec()
@@ -98,3 +100,18 @@ def test_a_dbc_whose_message_lacks_a_signal_is_refused_naming_both(tmp_path):
     codec = _dbc_without(tmp_path, ' SG_ RearPressure : 40|12@1+ (0.1,0) [0|250] "bar" BCU\n')
     with pytest.raises(DbcError, match=r"BENCH_Hydraulics has signals .*; the bench expects .*RearPressure"):
         SignalMap(codec)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(allow_nan=True, allow_infinity=True) | st.integers(-(2**40), 2**40) | st.booleans())
+def test_inlined_conversions_are_their_functions(x):
+    """The compiled mappings write these conversions out (signals.INLINE): the same value, to the bit."""
+    for fn, expression in INLINE.items():
+        try:
+            want = fn(x)
+        except (ValueError, OverflowError) as e:  # int(nan), int(inf)
+            with pytest.raises(type(e)):
+                eval(expression.format(x="x"), {}, {"x": x})
+            continue
+        got = eval(expression.format(x="x"), {}, {"x": x})
+        assert type(got) is type(want) and repr(got) == repr(want), (fn.__name__, x, got, want)

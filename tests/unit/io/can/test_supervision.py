@@ -5,6 +5,8 @@ from __future__ import annotations
 import logging
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hil.io.can.codec import Codec
 from hil.io.can.supervision import Fault, Supervisor
@@ -112,3 +114,37 @@ def test_a_frozen_counter_stays_faulted_however_long_it_goes_on():
     # every frame beyond the tolerated repeats is one stale frame, none a counter (E2E) error
     assert s.counts()["stale"] == 200 - s.max_repeats and s.counts()["counter"] == 0
     assert feed(s, 205, 2, counter0=5) == [True, True] and s.healthy  # it comes back: two new counters
+
+
+_EVENT = st.one_of(
+    st.tuples(st.just("ok"), st.integers(0, 3), st.integers(0, 15) | st.none(), st.booleans(), st.floats(0, 0.05)),
+    st.tuples(st.just("bad"), st.integers(0, 3), st.sampled_from(["crc", "dlc"]), st.just(True), st.floats(0, 0.05)),
+    st.tuples(st.just("poll"), st.just(0), st.none(), st.just(True), st.floats(0, 0.2)),
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(_EVENT, max_size=60))
+def test_what_the_supervisor_keeps_for_speed_is_what_its_inputs_say(events):
+    """healthy (an attribute kept up to date), faults and active_faults() (on the flags' bits) are what
+    the inputs' own faults make of them, after any sequence of frames, bad frames and polls."""
+    specs = [CODEC.spec(n) for n in ("BENCH_Sensor", "BENCH_Vehicle", "BENCH_Motor", "BENCH_Battery")]
+    s = Supervisor(specs, "T")
+    now = 0.0
+    for kind, i, counter, valid, dt in events:
+        now += dt
+        name = specs[i].name
+        if kind == "ok":
+            s.frame_ok(now, name, counter, valid)
+        elif kind == "bad":
+            s.frame_bad(now, name, counter)
+        else:
+            s.poll(now)
+        faults = [st.fault for st in s.inputs.values()]
+        assert s.healthy is all(f == Fault.NONE for f in faults)
+        union = Fault.NONE
+        for f in faults:
+            union |= f
+        assert s.faults == union
+        assert s.active_faults() == frozenset(str(k.name).lower() for k in Fault if k and k in union)
+        assert s.counts()["episodes"] == s.episodes == sum(st.episodes for st in s.inputs.values())
