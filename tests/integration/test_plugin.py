@@ -265,7 +265,7 @@ def test_without_namespaces_it_falls_back_with_a_warning_and_ci_makes_that_an_er
     pytester.makepyfile("""
         def test_runs(bench):
             r = bench.run("paper", duration_s=5)
-            assert r.passed and r.summary["interface"] == "virtual"
+            assert r.passed and r.summary["interface"] == "hil_handover"  # the embedded bench (hil/io/can/handover.py)
     """)
     monkeypatch.delenv("CI", raising=False)
     result = pytester.runpytest_subprocess(*PLUGIN)  # its own process: the conftest's patch stays there

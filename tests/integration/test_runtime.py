@@ -82,7 +82,7 @@ def udds_embedded(tmp_path_factory) -> Path:
 @pytest.mark.slow
 def test_udds_lockstep_embedded_meets_the_acceptance_figures(udds_embedded):
     s = summary(udds_embedded)
-    assert s["clock"] == "lockstep" and s["interface"] == "virtual" and s["verdict"] == "pass"
+    assert s["clock"] == "lockstep" and s["interface"] == "hil_handover" and s["verdict"] == "pass"
     assert s["distance_km"] == pytest.approx(11.99, rel=0.01)
     assert s["speed_error_rms_kmh"] < 1.0
     assert s["regen_energy_wh"] > 0.0 and s["regen_energy_wh"] < s["braking_energy_wh"]
