@@ -191,6 +191,9 @@ class RecordConfig:
         require(self.can_log in ("blf", "log"), "can_log", f"must be blf or log, got {shown(self.can_log)}")
 
 
+IN_PROCESS_INTERFACES = ("virtual", "hil_handover")  # python-can's and hil/io/can/handover.py's: one process
+
+
 @dataclass(frozen=True)
 class BenchConfig:
     vehicle: str = param("vehicle parameter set: a name under configs/vehicle/ or a YAML path")
@@ -243,9 +246,10 @@ class BenchConfig:
                 "--channel; e.g. configs/bench/udp_multicast.yaml or vcan0.yaml)",
             )
             require(
-                self.bus is None or self.bus.interface != "virtual",
+                self.bus is None or self.bus.interface not in IN_PROCESS_INTERFACES,
                 "bus.interface",
-                f"python-can's virtual bus does not leave its process: a {self.bcu.mode} BCU cannot reach it "
+                f"{self.bus.interface if self.bus else ''} does not leave its process: a {self.bcu.mode} BCU "
+                "cannot reach it "
                 "(use bcu: embedded with bus: null, or udp_multicast or socketcan)",
             )
 

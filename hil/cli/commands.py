@@ -340,7 +340,7 @@ def run(args: argparse.Namespace) -> int:
     bench, _ = _bench_config(args)
     print(
         f"hil-bench run: {scenario.name} ({scenario.description}), clock {bench.clock}, BCU {bench.bcu.mode}"
-        + (f" on {bench.bus.interface} {bench.bus.channel}" if bench.bus else " on an in-process virtual bus")
+        + (f" on {bench.bus.interface} {bench.bus.channel}" if bench.bus else " on an in-process bus (hil_handover)")
     )
     return _run_and_report(
         bench, scenario, scenario_dir, _out(args), scenario.name, STOP, attachments=Progress.wanted()
@@ -398,7 +398,7 @@ def daemon(args: argparse.Namespace) -> int:
         elif round(core.t) % 10 == 0:
             print(line, file=sys.stderr, flush=True)
 
-    where = f"{bench.bus.interface} {bench.bus.channel}" if bench.bus else "an in-process virtual bus"
+    where = f"{bench.bus.interface} {bench.bus.channel}" if bench.bus else "an in-process bus (hil_handover)"
     logging.getLogger("hil.daemon").info(
         "bench starting on %s, BCU %s, %s; SIGTERM or Ctrl-C stops",
         where,

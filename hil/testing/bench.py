@@ -19,7 +19,7 @@ import numpy as np
 import yaml
 
 import hil
-from hil.config import ScenarioConfig
+from hil.config import IN_PROCESS_INTERFACES, ScenarioConfig
 from hil.criteria import RunData
 from hil.data import project_dir
 from hil.errors import HilError
@@ -93,8 +93,8 @@ class Transport:
 
     def describe(self) -> str:
         o = self.opts
-        if o.interface == "virtual":
-            return "the embedded bench (python-can virtual bus, BCU in-process)"
+        if o.interface in IN_PROCESS_INTERFACES:
+            return f"the embedded bench ({o.interface} bus, BCU in-process)"
         if self.wants_netns:
             return f"bus udp_multicast in namespace {self.netns_name} (else the embedded bench), BCU {o.bcu}"
         return f"bus {o.interface} {o.channel or '(default channel)'}, BCU {o.bcu}"
@@ -113,7 +113,7 @@ class Transport:
         base = "udp_multicast"
         common: dict[str, Any] = {"interface": o.interface or "udp_multicast", "bitrate": 500000, "options": {}}
         bus: dict[str, Any] | None = common
-        if o.interface == "virtual":
+        if o.interface in IN_PROCESS_INTERFACES:
             base, bus = "embedded", None
         elif self.wants_netns:
             reason = netns.unavailable_reason()

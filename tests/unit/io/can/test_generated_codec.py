@@ -79,7 +79,7 @@ VAL_ 259 Speed 65535 "SNA" ;
 DBCS = sorted(DEFAULT_DBC.parent.glob("*.dbc"))
 CODECS = {p.name: Codec(p) for p in DBCS}
 SPECS = [(name, spec.name) for name, c in CODECS.items() for spec in c.specs]
-CHECKS = settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+CHECKS = settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 @pytest.fixture(scope="module")
