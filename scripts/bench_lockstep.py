@@ -77,8 +77,7 @@ def budget(cycles: int = 3000, interface: str | None = None) -> dict[str, float]
         answered = core.read(core.t, counter, 1.0)
         core.update(core.t)
         t3 = clock()
-        for _ in range(core.steps_per_cycle):
-            core.step()
+        core.advance(core.steps_per_cycle)  # as run_lockstep: one call of the compiled plant a cycle
         t4 = clock()
         assert answered
         for name, dt in zip(names, (t4 - t3, t1 - t0, t2 - t1, t3 - t2)):
@@ -166,7 +165,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         t = run(ROOT / "configs/bench/embedded.yaml", Path(tmp) / "embedded", args.scenario, [])
         print(
-            f"lockstep {args.scenario}, in-process (virtual, embedded BCU): {t['wall_s']:.1f} s wall, "
+            f"lockstep {args.scenario}, in-process (hil_handover, embedded BCU): {t['wall_s']:.1f} s wall, "
             f"{t['real_time_factor']:.1f}x real time"
         )
         reason = netns.unavailable_reason()
