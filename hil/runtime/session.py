@@ -152,7 +152,9 @@ def run(
     p = plan(bench, scenario, scenario_dir)  # read and checked before the record directory exists
     vehicle_path, algorithm, soc, steps = p.vehicle_path, p.algorithm, p.soc_pct, p.steps
     codec = Codec()
-    recorder = RunRecorder(out_dir, COLUMNS, bench.record.can_log, bench.record.queue_size, unique_out)
+    recorder = RunRecorder(
+        out_dir, COLUMNS, bench.record.can_log, bench.record.queue_size, unique_out, wait=bench.clock == "lockstep"
+    )
     config: dict[str, Any] = {
         "bench": dataclasses.asdict(bench),
         "scenario": dataclasses.asdict(scenario) if scenario else None,

@@ -38,8 +38,9 @@ class RunRecorder:
     """Writes <out>.partial/ while the run goes, renamed to <out>/ by finish(); a crashed run leaves
     only the .partial directory, never a record that looks complete.
 
-    row() and can() never block: items go to the writer in batches of BATCH; when its queue is full
-    the batch is dropped and its items counted.
+    row() and can() hand items to the writer in batches of BATCH. In realtime (`wait` False) they never
+    block: when its queue is full the batch is dropped and its items counted. A lockstep run (`wait`
+    True) has no clock to keep: it waits for the writer instead, and loses nothing however fast it runs.
     """
 
     def __init__(
@@ -49,12 +50,14 @@ class RunRecorder:
         can_log: str = "blf",
         queue_size: int = 100_000,
         unique: bool = False,
+        wait: bool = False,
     ) -> None:
         """unique: a name already taken gets -2, -3, ... (default names, which two runs started in the
         same second share); otherwise it is an error."""
         self.out, self.partial = self._claim(Path(out_dir), unique)
         self.columns = tuple(columns)
         self.dropped = 0
+        self._wait = wait
         self.rows = 0
         self.frames = 0
         self._queue: queue.Queue = queue.Queue(maxsize=max(1, queue_size // BATCH))
@@ -95,7 +98,7 @@ class RunRecorder:
             return path, partial
         raise RecordError(f"{out}: 999 records of this name already")
 
-    # -- the loop's side: never blocks ---------------------------------------------------------------
+    # -- the loop's side: never blocks in realtime ---------------------------------------------------
 
     def row(self, values: tuple[float, ...]) -> None:
         self._pending.append(values)
@@ -109,6 +112,9 @@ class RunRecorder:
 
     def _hand_over(self) -> None:
         batch, self._pending = self._pending, []
+        if self._wait:  # the writer drains the queue even after an error (_write), so this cannot hang
+            self._queue.put(batch)
+            return
         try:
             self._queue.put_nowait(batch)
         except queue.Full:

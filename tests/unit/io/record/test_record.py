@@ -56,6 +56,19 @@ def test_a_full_queue_drops_and_counts_instead_of_blocking(tmp_path):
     assert json.loads((tmp_path / "run" / "summary.json").read_text())["dropped_records"] == rec.dropped
 
 
+def test_a_lockstep_recorder_waits_for_its_writer_and_loses_nothing(tmp_path):
+    """A lockstep run has no clock to keep: with the queue full it waits (a compiled lockstep UDDS ran
+    at 72x real time and dropped 177 344 rows before it did)."""
+    rec = RunRecorder(tmp_path / "run", ("t_s",), "blf", 100, wait=True)
+    rec.row((SlowRepr(0.0),))
+    time.sleep(0.05)  # the writer is now formatting the slow row
+    for k in range(1000):
+        rec.row((float(k),))
+    rec.finish({}, {}, {})
+    t = read_signals(tmp_path / "run" / "signals.csv")["t_s"]
+    assert rec.dropped == 0 and len(t) == 1001 and list(t[1:]) == [float(k) for k in range(1000)]
+
+
 def test_abandon_leaves_nothing_of_an_empty_record_and_a_used_directory_is_refused(tmp_path):
     rec = RunRecorder(tmp_path / "run", ("t_s",))
     rec.abandon()
