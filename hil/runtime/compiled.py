@@ -424,7 +424,7 @@ def schedule_array(schedule: Any) -> np.ndarray:
 NO_SCHEDULE = np.zeros(0, dtype=np.float64)
 NO_TRACE = np.zeros(0, dtype=np.float64)
 
-Kernel = Callable[[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int], None]
+Kernel = Callable[[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool], None]
 
 
 try:  # numba compiles at the first call (or loads its cache); without it the reference steps

@@ -95,20 +95,7 @@ class HandoverBus(can.BusABC):
         channel = self.channel_id
         timestamp = msg.timestamp if self.preserve_timestamps else time.time()
         for bus in self._peers:
-            out = _new_message(can.Message)  # _received(msg, channel, timestamp, True), inlined: every frame
-            out.timestamp = timestamp
-            out.arbitration_id = msg.arbitration_id
-            out.is_extended_id = msg.is_extended_id
-            out.is_remote_frame = msg.is_remote_frame
-            out.is_error_frame = msg.is_error_frame
-            out.channel = channel
-            out.dlc = msg.dlc
-            out.data = bytearray(msg.data)
-            out.is_fd = msg.is_fd
-            out.is_rx = True
-            out.bitrate_switch = msg.bitrate_switch
-            out.error_state_indicator = msg.error_state_indicator
-            bus._queue.put(out)
+            bus._queue.put(_received(msg, channel, timestamp, True))
         if self.receive_own_messages:  # our own frame, marked as python-can's virtual interface does
             self._queue.put(_received(msg, channel, timestamp, False))
 
