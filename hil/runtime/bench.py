@@ -54,11 +54,9 @@ class DelayedSchedule(Schedule):
         """Make the compiled kernel's lookup now, off the loop's thread (a long schedule's takes milliseconds,
         which the loop would spend on the step that swaps it in)."""
         if not self._kernel:
-            import numpy as np
-
             from hil.runtime import compiled
 
-            self._kernel.append(_delayed_array(compiled, np, self))
+            self._kernel.append(compiled.schedule_array(self, self.start_s))
 
     def speed_at(self, t: float) -> float:
         return super().speed_at(t - self.start_s)
@@ -575,19 +573,6 @@ def _bench_sends(message: str) -> bool:
     return message in SENDS
 
 
-def _delayed_array(cc: Any, np: Any, schedule: DelayedSchedule) -> Any:
-    """The kernel's lookup of a DelayedSchedule: the speed table's origin moves by start_s (the kernel
-    subtracts it), and the slopes, which it indexes from t = 0, get start_s's whole grid cells of 0 ahead."""
-    a = cc.schedule_array(schedule)
-    rate = a[1]
-    lead = int(round(schedule.start_s * rate))
-    cells = int(a[4])
-    head = a[:6].copy()
-    head[0] += lead  # x_end, in grid cells from t = 0
-    head[5] += schedule.start_s
-    return np.concatenate([head, a[6 : 6 + cells], np.zeros(lead), a[6 + cells :]])
-
-
 class _Compiled:
     """BenchCore.step's work for n steps in one call of the compiled kernel (hil/runtime/compiled.py).
 
@@ -626,7 +611,7 @@ class _Compiled:
 
     def _schedule_array(self, schedule: Schedule) -> Any:
         if isinstance(schedule, DelayedSchedule):
-            return schedule._kernel[0] if schedule._kernel else _delayed_array(self.cc, self.np, schedule)
+            return schedule._kernel[0] if schedule._kernel else self.cc.schedule_array(schedule, schedule.start_s)
         return self.cc.schedule_array(schedule)
 
     def reset_tracking(self) -> None:

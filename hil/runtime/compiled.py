@@ -409,16 +409,20 @@ def constants(plant: Plant, driver: Any, sensor: Any, integrity: Any, wheel_per_
     return np.concatenate([head, *tables])
 
 
-def schedule_array(schedule: Any) -> np.ndarray:
+def schedule_array(schedule: Any, start_s: float = 0.0) -> np.ndarray:
     """A schedule's lookup grid as the kernel reads it: [x_end, grid rate, last speed, grid last, cells,
-    grid values (with Table's extra copy of the last), slopes]."""
+    grid origin, grid values (with Table's extra copy of the last), slopes]. start_s (a multiple of the
+    grid step) shifts it onto a later bench clock: the grid's origin moves, and the slopes, indexed from
+    t = 0, get start_s's whole cells of 0 ahead."""
     table = schedule._speed
     ys = np.asarray(table.ys, dtype=np.float64)
     slopes = np.asarray(schedule._slope_mps2, dtype=np.float64)
+    lead = int(round(start_s * table.inv_dx))
     head = np.array(
-        [schedule._x_end, table.inv_dx, schedule.speed_mps[-1], table.last, len(ys), table.x0], dtype=np.float64
+        [schedule._x_end + lead, table.inv_dx, schedule.speed_mps[-1], table.last, len(ys), table.x0 + start_s],
+        dtype=np.float64,
     )
-    return np.concatenate([head, ys, slopes])
+    return np.concatenate([head, ys, np.zeros(lead), slopes])
 
 
 NO_SCHEDULE = np.zeros(0, dtype=np.float64)
