@@ -11,10 +11,8 @@ import random
 import pytest
 
 from hil.plant.driving_schedule import Schedule
-from hil.runtime import compiled, links
+from hil.runtime import links
 from hil.runtime.bench import BenchCore, Pedals
-
-pytestmark = pytest.mark.skipif(compiled.kernel() is None, reason=f"no compiled plant: {compiled.why_not()}")
 
 
 @pytest.fixture
