@@ -55,6 +55,8 @@ def test_the_short_form_of_a_case_reacts_as_the_socketcan_tier_expects(case: str
     s = json.loads((out / "summary.json").read_text())
     assert s["verdict"] == "pass" and s["criteria_verdict"] == "pass" and all(c["passed"] for c in s["criteria"])
     check_reaction(case, s, r.stdout)
+    if case == "sensor_open_circuit":  # the embedded BCU's status phase is the bench's: exactly 3 cycles
+        assert s["faults"][0]["reaction_s"] == pytest.approx(0.03), r.stdout
 
 
 def _short(tmp_path: Path, faults: str = "") -> Path:

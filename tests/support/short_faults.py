@@ -74,7 +74,11 @@ def check_reaction(case: str, s: dict[str, Any], why: str) -> None:
         # SNA on BENCH_Sensor from the next frame: the BCU goes fail-safe (friction only) and says so in
         # BCU_Status within 3 cycles, for as long as the wire is open and not after; the bench's side of
         # the bus stays clean (the BCU keeps commanding, nothing times out)
-        assert fault["name"] == "pressure_sensor.open_circuit" and fault["reaction_s"] == pytest.approx(0.03), why
+        # the bench sees it in the next BCU_Status (every 5th BCU cycle): 0.03 s on the embedded bench; a
+        # spawned BCU counts its status cycles from its own start, handshake included, so its phase, and the
+        # reaction, fall anywhere within one status period after the BCU's decision (+0.01 s)
+        assert fault["name"] == "pressure_sensor.open_circuit", why
+        assert 0.01 - 1e-9 <= fault["reaction_s"] <= 0.01 + 0.05 + 1e-9, why
         assert s["bcu_fault_episodes"] == 1 and s["bcu_failsafe_s"] == pytest.approx(2.0, abs=0.07), why
         assert s["bcu_timeouts"] == 0 and s["valve_fallbacks"] == 0 and s["fault_hits"] == {}, why
         assert s["can_frames_dropped"] == 0, why
