@@ -166,7 +166,14 @@ def test_xdist_workers_each_have_their_own_bus(pytester: pytest.Pytester, tmp_pa
         assert runs[0]["channel"] != runs[1]["channel"]  # two workers, two multicast groups
     signals = {(p / "signals.csv").read_bytes() for p in (pytester.path / "recs").glob("*/*")}
     assert signals == {(single / "signals.csv").read_bytes()}  # lockstep: bit-identical on every bus
-    assert _plugin_namespaces() <= before  # the inner workers' namespaces are gone
+    # the inner workers' namespaces are gone; one made meanwhile by another live process (the outer run's other
+    # xdist worker, its pid in the name) is not theirs
+    left = {n for n in _plugin_namespaces() - before if not _alive(int(n.split("-")[2]))}
+    assert not left
+
+
+def _alive(pid: int) -> bool:
+    return Path(f"/proc/{pid}").exists()
 
 
 def _plugin_namespaces() -> set[str]:
