@@ -107,6 +107,7 @@ class LiveBench:
         changed = False
         cmds = self._commands
         later: list[Command] = []
+        replies: list[tuple[Command, dict[str, Any] | BadRequest]] = []
         run = self.run
         ending = run.phase == "scenario" and run.end_scenario.is_set()
         while cmds:
@@ -121,7 +122,7 @@ class LiveBench:
                 result: dict[str, Any] | BadRequest = self._apply(cmd.op, cmd.args)
             except BadRequest as e:
                 result = e
-            cmd.reply(result)
+            replies.append((cmd, result))
             changed = True
         cmds.extend(later)
         t = core.t
@@ -166,6 +167,9 @@ class LiveBench:
                 changed = True
         if changed:
             self._publish_info()
+        # replies go last: a client that reads or asks the status right after its command sees what it did
+        for cmd, result in replies:
+            cmd.reply(result)
 
     def close(self) -> None:
         """The run has ended (the loop's thread, after its last cycle): commands still queued are refused,
