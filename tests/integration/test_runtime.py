@@ -31,8 +31,11 @@ def hil(*args: str, netns: str | None = None, timeout: float = 900) -> subproces
 
 
 def stopped(*args: str, after_s: float, sig: int = signal.SIGTERM, alive: bool = True) -> tuple[int, str]:
-    """`hil-bench ARGS` on the embedded bench, sent `sig` after_s seconds in; its exit code and output.
+    """`hil-bench ARGS --out DIR` on the embedded bench, sent `sig` after_s seconds into its loop; its exit
+    code and output. The seconds count from its first recorded row, not from its launch: a start-up slowed
+    by a busy host (imports, the compiled plant's cache) must not eat the run's time.
     alive: it must still be running when the signal is sent (a stop mid-run, not after its end)."""
+    out = Path(args[args.index("--out") + 1])
     proc = subprocess.Popen(
         [sys.executable, "-m", "hil.cli", *args, "--config", str(BENCH / "embedded.yaml")],
         stdout=subprocess.PIPE,
@@ -40,6 +43,12 @@ def stopped(*args: str, after_s: float, sig: int = signal.SIGTERM, alive: bool =
         text=True,
         cwd=ROOT,
     )
+    rows = out.with_name(out.name + ".partial") / "signals.csv"
+    deadline = time.monotonic() + 300.0
+    while proc.poll() is None and time.monotonic() < deadline and not out.exists():
+        if rows.exists() and rows.read_text().count("\n") >= 2:  # the header and a first row: the loop runs
+            break
+        time.sleep(0.05)
     time.sleep(after_s)
     if alive:
         assert proc.poll() is None, proc.communicate()[0]

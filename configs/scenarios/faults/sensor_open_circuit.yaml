@@ -12,9 +12,11 @@ faults:
   until_s: 40.0
 criteria:
 - name: detected
-  description: the bench or the BCU reports the fault within 50 ms
+  # the BCU sees it in its next cycle (10 ms) and says so in its next BCU_Status (every 50 ms, at a phase
+  # a spawned or a real BCU sets itself): 60 ms at worst; the embedded BCU's phase gives 30 ms
+  description: the BCU reports the fault in its next status frame, within 60 ms
   summary: fault_reaction_max_s
-  max: 0.05
+  max: 0.06
 - name: nothing_undetected
   summary: faults_undetected
   max: 0

@@ -56,6 +56,13 @@ def open_bus(settings: BusSettings) -> can.BusABC:
             f"{', '.join(known_interfaces())}, or 'auto' for python-can's own configuration)"
         )
     try:
+        if settings.interface == "udp_multicast":  # python-can's, without the echo of its own frames
+            from hil.io.can.udp import EchoFreeUdpMulticastBus
+
+            # as can.Bus(ignore_config=True) makes python-can's own
+            if settings.channel is None:
+                return EchoFreeUdpMulticastBus(**kwargs)
+            return EchoFreeUdpMulticastBus(settings.channel, **kwargs)
         return can.Bus(channel=settings.channel, interface=settings.interface, ignore_config=True, **kwargs)
     except (can.CanError, ValueError, OSError, ImportError, TypeError, OverflowError) as e:
         # python-can's interfaces raise what their socket calls raise: an option out of range is one
