@@ -1,6 +1,12 @@
 #!/usr/bin/env python3
-"""Benchmark: wall time and real-time factor of lockstep UDDS, in-process (virtual bus, embedded BCU)
-and cross-process (spawned BCU over udp_multicast in a private network namespace; needs root).
+"""Benchmark: wall time and real-time factor of lockstep UDDS, in-process (hil_handover, embedded BCU)
+and cross-process (spawned BCU over udp_multicast in a private network namespace; needs root), each
+set against the libraries' own floor for the same frames measured in the same run.
+
+The cross-process run is pinned to one CPU (`taskset -c CPU`, which the spawned BCU inherits): in
+lockstep the two processes take turns, and one CPU hands over faster than two (docs/architecture.md).
+Its real-time factor is given both for the loop and for the process's wall time including start-up
+(imports, the compiled plant's cache, the BCU's spawn and handshake).
 
 Not a test: the figures are printed, never asserted (shared, noisy machines).
 """
@@ -13,6 +19,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import yaml
@@ -23,6 +30,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def run(config: Path, out: Path, scenario: str, prefix: list[str]) -> dict:
+    """One `hil-bench run`; its timing.json, with `process_wall_s` (start-up included) added."""
+    t0 = time.perf_counter()
     r = subprocess.run(
         [*prefix, sys.executable, "-m", "hil.cli", "run", scenario, "--config", str(config), "--out", str(out)],
         capture_output=True,
@@ -31,7 +40,19 @@ def run(config: Path, out: Path, scenario: str, prefix: list[str]) -> dict:
     )
     if r.returncode != 0:
         raise SystemExit(f"run failed ({r.returncode}):\n{r.stdout}\n{r.stderr}")
-    return json.loads((out / "timing.json").read_text())
+    wall = time.perf_counter() - t0
+    timing = json.loads((out / "timing.json").read_text())
+    return {**timing, "process_wall_s": wall}
+
+
+def print_run(what: str, t: dict, simulated_s: float, floor_us: float) -> None:
+    process_rtf = simulated_s / t["process_wall_s"]
+    floor_rtf = 1e4 / floor_us
+    print(
+        f"lockstep {what}: loop {t['wall_s']:.1f} s wall, {t['real_time_factor']:.1f}x real time; "
+        f"process {t['process_wall_s']:.1f} s wall with start-up, {process_rtf:.1f}x; "
+        f"{t['real_time_factor'] / floor_rtf:.2f} of the library floor's {floor_rtf:.0f}x"
+    )
 
 
 def budget(cycles: int = 3000, interface: str | None = None) -> dict[str, float]:
@@ -153,21 +174,21 @@ def main() -> None:
     ap.add_argument("--scenario", default="udds")
     ap.add_argument("--budget-only", action="store_true", help="only the per-cycle time budget, no runs")
     ap.add_argument("--floor", metavar="INTERFACE", help=argparse.SUPPRESS)  # run in the namespace by main()
+    ap.add_argument("--cpu", type=int, default=0, help="the CPU the cross-process run is pinned to (default 0)")
     args = ap.parse_args()
     if args.floor:
         print_floor(args.floor, floor(args.floor, "239.74.163.9"))
         return
     print("lockstep CAN cycle budget, measured piecewise in-process (UDDS, 10 kW car):")
     budget()
-    print_floor("virtual", floor("virtual", "floor"))
+    virtual_floor = floor("virtual", "floor")
+    print_floor("virtual", virtual_floor)
     if args.budget_only:
         return
     with tempfile.TemporaryDirectory() as tmp:
         t = run(ROOT / "configs/bench/embedded.yaml", Path(tmp) / "embedded", args.scenario, [])
-        print(
-            f"lockstep {args.scenario}, in-process (hil_handover, embedded BCU): {t['wall_s']:.1f} s wall, "
-            f"{t['real_time_factor']:.1f}x real time"
-        )
+        simulated = t["steps"] * 1e-3
+        print_run(f"{args.scenario}, in-process (hil_handover, embedded BCU)", t, simulated, virtual_floor)
         reason = netns.unavailable_reason()
         if reason:
             print(f"cross-process: skipped ({reason})")
@@ -175,16 +196,22 @@ def main() -> None:
         name = f"hilbench{os.getpid()}"
         netns.create(name)
         try:
-            subprocess.run(
-                [*netns.exec_prefix(name), sys.executable, __file__, "--floor", "udp_multicast"], check=True, cwd=ROOT
+            r = subprocess.run(
+                [*netns.exec_prefix(name), sys.executable, __file__, "--floor", "udp_multicast"],
+                check=True,
+                cwd=ROOT,
+                capture_output=True,
+                text=True,
             )
-            data = yaml.safe_load((ROOT / "configs/bench/udp_multicast.yaml").read_text())
-            cfg = Path(tmp) / "udp.yaml"
-            cfg.write_text(yaml.safe_dump(data))
-            t = run(cfg, Path(tmp) / "udp", args.scenario, netns.exec_prefix(name))
-            print(
-                f"lockstep {args.scenario}, cross-process (udp_multicast, spawned BCU): {t['wall_s']:.1f} s wall, "
-                f"{t['real_time_factor']:.1f}x real time"
+            print(r.stdout, end="")
+            udp_floor = float(r.stdout.split(":")[-1].split("us per")[0])
+            pin = ["taskset", "-c", str(args.cpu)]
+            t = run(ROOT / "configs/bench/udp_multicast.yaml", Path(tmp) / "udp", args.scenario, [*netns.exec_prefix(name), *pin])
+            print_run(
+                f"{args.scenario}, cross-process (udp_multicast, spawned BCU, both on CPU {args.cpu})",
+                t,
+                simulated,
+                udp_floor,
             )
         finally:
             netns.delete(name)
