@@ -22,8 +22,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import yaml
-
 from hil.testing import netns  # the namespace helper the tests and the pytest plugin use
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -206,7 +204,12 @@ def main() -> None:
             print(r.stdout, end="")
             udp_floor = float(r.stdout.split(":")[-1].split("us per")[0])
             pin = ["taskset", "-c", str(args.cpu)]
-            t = run(ROOT / "configs/bench/udp_multicast.yaml", Path(tmp) / "udp", args.scenario, [*netns.exec_prefix(name), *pin])
+            t = run(
+                ROOT / "configs/bench/udp_multicast.yaml",
+                Path(tmp) / "udp",
+                args.scenario,
+                [*netns.exec_prefix(name), *pin],
+            )
             print_run(
                 f"{args.scenario}, cross-process (udp_multicast, spawned BCU, both on CPU {args.cpu})",
                 t,

@@ -6,6 +6,9 @@ schedule: paper
 vehicle: yeo2002_10kw
 algorithm: I
 blending: open           # the paper's form: the front is lowered by the regen torque requested
+# The BCU's other forms are the vehicle file's (regen:, docs/model.md#regen-algorithm), the paper's:
+# front_axle_form paper (eq. (2) as printed, T_R = i N T_REG) and eq3_form split (T_R over the two front
+# calipers); with the reference BCU's 30 ms pressure filter and 100 N m/s regen rise.
 soc_initial_pct: 60.0
 duration_s: null
 grade_pct: 0.0

@@ -25,6 +25,7 @@ MEASURED = (
     ("BENCH_Battery", "soc_pct"),
     ("BENCH_Battery", "charge_limit_w"),
     ("BENCH_Motor", "regen_actual_nm"),
+    ("BENCH_Vehicle", "clutch_locked"),
 )
 _new_tuple = tuple.__new__
 
@@ -98,6 +99,11 @@ class BcuNode(Generic[PortT]):
         self.status_every = max(1, round(codec.spec(STATUS).cycle_time_s / self.period_s))
         self.bench_cycle_s = codec.spec(CYCLE_INPUT).cycle_time_s
         self._read = port.reader(MEASURED)
+        # the state the algorithm's filter and rate limit carry between cycles (docs/model.md#regen-algorithm)
+        self._gain = regen.filter_gain(params, self.period_s)
+        self._rise = regen.rise_step_nm(params, self.period_s)
+        self.filtered_bar = math.nan  # the filtered master-cylinder reading; NaN: starts settled at the next one
+        self.regen_request_nm = 0.0  # the last T_REG asked, from which the request may rise by self._rise
 
     # -- pure-ish core of a cycle ------------------------------------------------------------------
 
@@ -118,13 +124,23 @@ class BcuNode(Generic[PortT]):
             self.stats.failsafe_cycles += 1
             p_m = m.master_cylinder_bar if m is not None and not math.isnan(m.master_cylinder_bar) else 0.0
             cmd = regen.PASS_THROUGH._replace(front_pressure_bar=p_m)
+            # back from fail-safe, the filter starts at the reading and the regen ramps in from nothing
+            self.filtered_bar, self.regen_request_nm = math.nan, 0.0
         else:
             if self.mode != MODE_ACTIVE:
                 self.log.info(
-                    "BCU: inputs good, regen algorithm %s, %s-loop blending, active", self.algorithm, self.blending
+                    "BCU: inputs good, regen algorithm %s, %s-loop blending, front axle form %s, eq. (3) %s, active",
+                    self.algorithm,
+                    self.blending,
+                    self.params.front_axle_form,
+                    self.params.eq3_form,
                 )
             self.mode = MODE_ACTIVE
-            cmd = regen.command(self.params, self.geom, m, self.algorithm, self.blending)
+            self.filtered_bar = f = regen.filter_pressure(self._gain, self.filtered_bar, m.master_cylinder_bar)
+            cmd = regen.command(
+                self.params, self.geom, m, self.algorithm, self.blending, f, self.regen_request_nm + self._rise
+            )
+            self.regen_request_nm = cmd.regen_torque_nm
             if cmd.regen_torque_nm > 0.0:
                 self.stats.regen_cycles += 1
         self.last_command = cmd

@@ -79,7 +79,9 @@ def expected(cfg):
 
 
 def regen_on(cmd):
-    return cmd["ValveMode"] == 1 and cmd["RegenTorqueRequest"] > 20.0
+    # the 25 N m of this braking point, reached once the request has risen at regen_rise_nm_s (100 N m/s:
+    # 0.25 s from the BCU's activation); 0.05 N m is the DBC's resolution
+    return cmd["ValveMode"] == 1 and cmd["RegenTorqueRequest"] > 25.0 - 0.05
 
 
 def failsafe(cmd):
@@ -159,7 +161,8 @@ def test_bad_input_drives_failsafe_and_recovers(realtime_pair, kind):
         assert counts[key] >= 1, counts
     assert counts["episodes"] >= 1
     # good frames again: regen returns, from a node that kept cycling through the bad input
-    assert bench.run_until(regen_on), f"{kind}: no recovery"
+    # (the regen ramps in again from nothing: 0.25 s more than the recovery's two good frames)
+    assert bench.run_until(regen_on, seconds=2 * WAIT_S), f"{kind}: no recovery"
     assert node.mode == 1 and node.stats.cycles > cycles
 
 
@@ -174,13 +177,14 @@ def test_lockstep_answers_each_cycle_with_its_counter(car10):
     bench = Bench(open_bus(BusSettings("virtual", channel)))
     try:
         echoes = []
-        for k in range(12):
+        cycles = 40  # recovery, then the regen's rise to its 25 N m at 1 N m per 10 ms cycle (regen_rise_nm_s)
+        for k in range(cycles):
             bench.cycle()
             got = bench.port.receive(k * 0.01, timeout_s=WAIT_S, until="BCU_BrakeCmd")
             cmd = [d for d in got if d.name == "BCU_BrakeCmd"]
             assert cmd, f"no reply to cycle {k}"
             echoes.append(int(cmd[-1].values["EchoCounter"]))
-        assert echoes == [k % 16 for k in range(12)]  # one reply per cycle, to that cycle
+        assert echoes == [k % 16 for k in range(cycles)]  # one reply per cycle, to that cycle
         assert regen_on(bench.command())  # active after recovery_frames cycles
     finally:
         stop.set()

@@ -23,3 +23,53 @@ def test_algorithm_ii_fails_algorithm_i_s_claims_with_its_numbers(bench):
     # the claims that hold under both algorithms still pass
     passed = {c["name"] for c in record.summary["criteria"] if c["passed"]}
     assert {"regen_at_most_half_max", "max_regen_in_second_braking", "no_regen_below_v1"} <= passed
+
+
+# eq. (3) as printed (docs/model.md#eq-3-pressure-reduction): T_R on one caliper, dP = i N T_REG / (A mu 2r).
+# The scenario's own criteria are the paper's Fig. 12d figure and the under-braking that form costs.
+EQ3_LITERAL_CRITERIA = [
+    {
+        "name": "front_below_rear_by_regen",
+        "description": "the paper's 3-5 bar (Fig. 12d): the front below the rear by eq. (3) as printed",
+        "signal": "rear_bar",
+        "minus": "front_bar",
+        "stat": "mean",
+        "when": [{"signal": "regen_torque_nm", "gt": 24.0}, {"signal": "front_bar", "gt": 0.2}],
+        "min": 3.0,
+        "max": 5.0,
+    },
+    {
+        # 2 T_R of friction go for T_R of regen (T_R / eta at the wheels): the front is short of
+        # T_R (2 - 1/eta) = 0.85 T_R, 25 N m x i N = 72 N m in overdrive, a fifth of a 5 bar stop's
+        # 365 N m (24 % measured); the bench's integrity check shows it, which is why the code splits
+        "name": "literal_form_under_brakes",
+        "description": "the literal form lowers the front by twice the regen: the car gets less than asked",
+        "summary": "braking_deficit_max_pct",
+        "min": 10.0,
+        "max": 35.0,
+    },
+]
+
+
+def test_eq3_as_printed_gives_the_paper_s_3_to_5_bar_and_under_brakes(bench, tmp_path):
+    import yaml
+
+    from hil.io.files.config import CONFIG_DIR
+
+    vehicle = yaml.safe_load((CONFIG_DIR / "vehicle" / "yeo2002_10kw.yaml").read_text(encoding="utf-8"))
+    vehicle["regen"]["eq3_form"] = "literal"
+    path = tmp_path / "yeo2002_10kw_eq3_literal.yaml"
+    path.write_text(yaml.safe_dump(vehicle, sort_keys=False), encoding="utf-8")
+    record = bench.run("paper_10kw", vehicle=str(path), name="paper_10kw_eq3_literal", criteria=EQ3_LITERAL_CRITERIA)
+    assert record.passed, record.failures
+    crit = {c["name"]: c["value"] for c in record.summary["criteria"]}
+    # 25 N m at the overdrive's 0.46-0.55: i N T_REG / 18.24 N m/bar = 3.6-4.3 bar (measured 4.55: the mean
+    # takes in the CVT's lower ratios as the car slows)
+    assert 3.5 < crit["front_below_rear_by_regen"] < 5.0
+    # the same run with the split form is paper_10kw itself: 1.5-2.5 bar and no braking lost
+    split = bench.run("paper_10kw")
+    assert split.passed and split.summary["braking_deficit_max_pct"] == 0.0
+    assert (
+        crit["front_below_rear_by_regen"]
+        > 1.8 * {c["name"]: c["value"] for c in split.summary["criteria"]}["front_below_rear_by_regen"]
+    )

@@ -2,8 +2,8 @@
 
 A lockstep UDDS logs about 700 000 frames; python-can's BLFWriter packs each one with four struct calls
 and list appends (about 4 us a frame here, the writer thread's largest cost, taken from the loop's GIL).
-For BLF the batch's ordinary frames (classic CAN, not remote, not error) are packed at once with numpy
-into the very bytes BLFWriter.on_message_received would buffer, and go through BLFWriter's own
+For BLF the batch's ordinary frames (classic CAN, not remote, not error) are packed in one pass, one
+struct call each, into the very bytes BLFWriter.on_message_received would buffer, and go through BLFWriter's own
 containers, compression and header; anything else goes frame by frame through python-can, in order.
 tests/unit/io/test_canlog.py holds the file to python-can's, byte for byte.
 """
@@ -11,35 +11,21 @@ tests/unit/io/test_canlog.py holds the file to python-can's, byte for byte.
 from __future__ import annotations
 
 import os
+import struct
 from collections.abc import Sequence
 
 import can
-import numpy as np
 from can.io import blf
 
-# one CAN_MESSAGE object as BLFWriter lays it out: OBJ_HEADER_BASE, OBJ_HEADER_V1, CAN_MSG (16 bytes of
-# data: no padding)
+# one CAN_MESSAGE object as BLFWriter lays it out, in one struct: OBJ_HEADER_BASE, OBJ_HEADER_V1, CAN_MSG
+# (16 bytes of data: no padding)
 _HEADER_SIZE = blf.OBJ_HEADER_BASE_STRUCT.size + blf.OBJ_HEADER_V1_STRUCT.size
-_OBJ_SIZE = _HEADER_SIZE + blf.CAN_MSG_STRUCT.size
-_OBJECT = np.dtype(
-    [
-        ("signature", "S4"),
-        ("header_size", "<u2"),
-        ("header_version", "<u2"),
-        ("obj_size", "<u4"),
-        ("obj_type", "<u4"),
-        ("flags", "<u4"),
-        ("client_index", "<u2"),
-        ("obj_version", "<u2"),
-        ("timestamp", "<u8"),
-        ("channel", "<u2"),
-        ("msg_flags", "u1"),
-        ("dlc", "u1"),
-        ("arbitration_id", "<u4"),
-        ("data", "u1", (8,)),
-    ]
+_OBJECT = struct.Struct(
+    "<"
+    + "".join(s.format.lstrip("<") for s in (blf.OBJ_HEADER_BASE_STRUCT, blf.OBJ_HEADER_V1_STRUCT, blf.CAN_MSG_STRUCT))
 )
-assert _OBJECT.itemsize == _OBJ_SIZE == 48
+_OBJ_SIZE = _OBJECT.size
+assert _OBJ_SIZE == _HEADER_SIZE + blf.CAN_MSG_STRUCT.size == 48
 
 
 class CanLog:
@@ -47,11 +33,12 @@ class CanLog:
 
     def __init__(self, path: str | os.PathLike[str]) -> None:
         self.writer = can.Logger(str(path))
-        self._blf = isinstance(self.writer, blf.BLFWriter)
+        self._blf = self.writer if isinstance(self.writer, blf.BLFWriter) else None
         self._channels: dict[object, int] = {}
+        self._default_channel = self._blf.channel if self._blf is not None else 1
 
     def write(self, frames: Sequence[can.Message]) -> None:
-        if not self._blf:
+        if self._blf is None:
             for msg in frames:
                 self.writer.on_message_received(msg)
             return
@@ -74,44 +61,41 @@ class CanLog:
             return self._channels[channel]
         except KeyError:
             n = blf.channel2int(channel)  # type: ignore[arg-type]
-            c = self.writer.channel if n is None else n + 1  # many interfaces count from 0: BLF from 1
+            c = self._default_channel if n is None else n + 1  # many interfaces count from 0, BLF from 1
             self._channels[channel] = c
             return c
 
     def _pack(self, frames: Sequence[can.Message]) -> None:
-        """BLFWriter.on_message_received of every frame (classic data frames only), at once."""
-        n = len(frames)
-        if n == 0:
+        """BLFWriter.on_message_received of every frame (classic data frames only), in one pass."""
+        w = self._blf
+        if not frames or w is None:
             return
-        w = self.writer
-        stamps = np.fromiter((m.timestamp for m in frames), np.float64, n)
         if w.start_timestamp is None:
             # as BLFWriter._add_object: the start in the format's milliseconds
-            w.start_timestamp = int(float(stamps[0]) * 1000) / 1000
-        w.stop_timestamp = float(stamps[-1])
-        obj = np.zeros(n, _OBJECT)
-        obj["signature"] = b"LOBJ"
-        obj["header_size"] = _HEADER_SIZE
-        obj["header_version"] = 1
-        obj["obj_size"] = _OBJ_SIZE
-        obj["obj_type"] = blf.CAN_MESSAGE
-        obj["flags"] = blf.TIME_ONE_NANS
-        ns = (stamps - w.start_timestamp) * 1e9  # int() of it, then max(., 0): as _add_object
-        obj["timestamp"] = np.where(ns > 0.0, np.trunc(ns), 0.0).astype(np.uint64)
-        chan = self._channel
-        obj["channel"] = [chan(m.channel) for m in frames]
-        obj["msg_flags"] = [0 if m.is_rx else blf.DIR for m in frames]
-        obj["dlc"] = [m.dlc for m in frames]
-        obj["arbitration_id"] = [
-            m.arbitration_id | blf.CAN_MSG_EXT if m.is_extended_id else m.arbitration_id for m in frames
-        ]
-        data = b"".join(bytes(m.data).ljust(8, b"\0") for m in frames)  # CAN_MSG_STRUCT's 8s pads with zeros
-        obj["data"] = np.frombuffer(data, np.uint8).reshape(n, 8)
-        raw = obj.tobytes()
+            w.start_timestamp = int(frames[0].timestamp * 1000) / 1000
+        start = w.start_timestamp
+        w.stop_timestamp = frames[-1].timestamp
+        pack, chan, channels = _OBJECT.pack, self._channel, self._channels
+        head = (b"LOBJ", _HEADER_SIZE, 1, _OBJ_SIZE, blf.CAN_MESSAGE, blf.TIME_ONE_NANS, 0, 0)
+        ext, direction = blf.CAN_MSG_EXT, blf.DIR
+        raw = b"".join(
+            [
+                pack(
+                    *head,
+                    max(int((m.timestamp - start) * 1e9), 0),  # as _add_object
+                    channels[m.channel] if m.channel in channels else chan(m.channel),
+                    0 if m.is_rx else direction,
+                    m.dlc,
+                    m.arbitration_id | ext if m.is_extended_id else m.arbitration_id,
+                    bytes(m.data),  # the struct's 8s pads with zeros, as CAN_MSG_STRUCT's
+                )
+                for m in frames
+            ]
+        )
         # into BLFWriter's buffer as _add_object leaves it, and out in its containers (_flush writes the
         # first max_container_size bytes and keeps the rest, as after each object there)
         w._buffer.append(raw)
         w._buffer_size += len(raw)
-        w.object_count += n
+        w.object_count += len(frames)
         while w._buffer_size >= w.max_container_size:
             w._flush()

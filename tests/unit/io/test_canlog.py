@@ -18,7 +18,7 @@ def frames(n: int, seed: int = 7) -> list[can.Message]:
     rnd = random.Random(seed)
     t = 1_734_500_000.123456  # an epoch time, as a realtime run's frames have
     out = []
-    for k in range(n):
+    for _ in range(n):
         t += rnd.choice((0.0, 50e-6, 1e-3, 0.0123456789))
         kind = rnd.random()
         channel = rnd.choice((None, None, "vcan0", "can1", 2, "239.74.163.9"))
@@ -27,7 +27,9 @@ def frames(n: int, seed: int = 7) -> list[can.Message]:
         elif kind < 0.02:
             out.append(can.Message(timestamp=t, is_remote_frame=True, arbitration_id=0x123, dlc=4, channel=channel))
         elif kind < 0.03:
-            out.append(can.Message(timestamp=t, is_fd=True, arbitration_id=0x321, data=bytes(range(20)), channel=channel))
+            out.append(
+                can.Message(timestamp=t, is_fd=True, arbitration_id=0x321, data=bytes(range(20)), channel=channel)
+            )
         else:
             ext = rnd.random() < 0.2
             data = bytes(rnd.randrange(256) for _ in range(rnd.randrange(9)))
