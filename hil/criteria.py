@@ -40,6 +40,7 @@ _SIGNAL_ONLY = ("minus", "stat", "window_s", "when")
 UNITS = {
     "kmh": "km/h",
     "mps": "m/s",
+    "mps3": "m/s3",
     "nm": "N m",
     "n": "N",
     "bar": "bar",
@@ -81,6 +82,7 @@ TARGET_SPEED_MAX_KMH = MAX_SPEED_KMH  # a schedule above it is refused
 _FLAG = "a 0/1 flag (its mean is the share of the time it was 1)"
 _PRESSURE = f"a gauge pressure, at most the rig's full scale of {PRESSURE_MAX_BAR:g} bar"
 _COUNT = "a count of events"
+_POSITIVE_WORK = "energy summed from positive work only"
 # Every subject a criterion may name, signals.csv's columns and summary.json's numbers (hil/io/record/schema.py).
 # Wide on purpose: a range is where the value lies on any bench (pressures: up to the rig's full scale), so
 # what is refused is a criterion that can never pass, not one that is merely loose.
@@ -114,7 +116,29 @@ RANGES: dict[str, Range] = {
     "bcu_healthy": Range(0, 1, "", _FLAG),
     "braking_demand_nm": Range(0, INF, "N m", "the driver's braking, never negative"),
     "braking_deficit_nm": Range(-INF, INF, "N m", "signed: the car may get more than the demand"),
+    "clutch_locked": Range(0, 1, "", _FLAG),
+    "charge_limit_w": Range(0, INF, "W", "a power limit, never negative"),
+    # the energy ledger's cumulative energies (docs/energy.md)
+    "traction_j": Range(0, INF, "J", _POSITIVE_WORK),
+    "powertrain_braking_j": Range(0, INF, "J", _POSITIVE_WORK),
+    "friction_j": Range(0, INF, "J", _POSITIVE_WORK),
+    "front_friction_j": Range(0, INF, "J", _POSITIVE_WORK),
+    "road_load_j": Range(0, INF, "J", "rolling and air resistance only take energy"),
+    "climb_j": Range(-INF, INF, "J", "signed: up (> 0) or down the grade"),
+    "engine_drag_j": Range(0, INF, "J", _POSITIVE_WORK),
+    "driveline_loss_j": Range(-INF, INF, "J", "signed: eq. (6)'s 1/eta on the shaft's inertia can give a little back"),
+    "regen_shaft_j": Range(0, INF, "J", _POSITIVE_WORK),
+    "regen_wheel_j": Range(0, INF, "J", _POSITIVE_WORK),
+    "clutch_torque_nm": Range(0, INF, "N m", "slipping, only the idling engine's drive; locked, the shaft's"),
+    "clutch_in_j": Range(0, INF, "J", _POSITIVE_WORK),
+    "clutch_slip_j": Range(0, INF, "J", "heat, never negative"),
+    "battery_terminal_j": Range(-INF, INF, "J", "signed: drawn (> 0) or charged"),
+    "battery_loss_j": Range(0, INF, "J", "a resistive loss, never negative"),
+    "battery_cell_j": Range(-INF, INF, "J", "signed: drawn (> 0) or stored"),
     # -- summary.json (fuel_g is both: the same quantity)
+    "recoverable_energy_wh": Range(0, INF, "Wh", "what the motor could have taken, never negative"),
+    "ledger_closure_pct": Range(-INF, INF, "%", "signed: the ledger's out less its in, of its in"),
+    "jerk_braking_p99_mps3": Range(0, INF, "m/s3", "of the jerk's magnitude"),
     "fuel_soc_corrected_g": Range(-INF, INF, "g", "signed: a battery charged from fuel can correct it below 0"),
     "battery_energy_change_wh": Range(-INF, INF, "Wh", "signed: stored (> 0) or drawn from the cells"),
     "net_energy_change_pct": Range(-INF, INF, "%", "signed, of the fuel's energy (SAE J1711)"),
@@ -151,6 +175,56 @@ RANGES: dict[str, Range] = {
     "faults_undetected": Range(0, INF, "", _COUNT, integer=True),
 }
 _UNBOUNDED = Range(-INF, INF, "", "no range known")
+
+# -- derived signals: computed from the record's columns when a criterion names them (docs/energy.md#jerk)
+STEADY_PEDAL_BAR = 1.0  # the driver brakes: the master cylinder above 1 bar (the braking-integrity check's)
+STEADY_BAND_BAR = 0.5  # and holds the pedal: within 0.5 bar (a PID hold wanders by tenths; 0.5 bar is 18 N m an axle)
+STEADY_HALF_WINDOW_S = 0.25  # over the half second around the sample (a pedal moved within it is not held)
+
+
+def jerk_mps3(t_s: np.ndarray, speed_kmh: np.ndarray) -> np.ndarray:
+    """Jerk at each sample: the change of the mean acceleration over the two intervals before it, per
+    interval (no filter beyond that: at 100 Hz the CAN cycle's own steps show); NaN at the first two."""
+    t = np.asarray(t_s, dtype=float)
+    v = np.asarray(speed_kmh, dtype=float) / 3.6
+    out = np.full(t.shape, np.nan)
+    if t.size >= 3:
+        dt = np.diff(t)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a = np.diff(v) / dt
+            out[2:] = np.diff(a) / dt[1:]
+    return out
+
+
+def pedal_steady(t_s: np.ndarray, master_cylinder_bar: np.ndarray) -> np.ndarray:
+    """1 where the driver brakes with a steady pedal: the master cylinder above STEADY_PEDAL_BAR and within
+    STEADY_BAND_BAR over STEADY_HALF_WINDOW_S either side of the sample; else 0."""
+    t = np.asarray(t_s, dtype=float)
+    p = np.asarray(master_cylinder_bar, dtype=float)
+    if t.size < 2:
+        return np.zeros(t.shape)
+    half = max(1, int(round(STEADY_HALF_WINDOW_S / float(np.median(np.diff(t))))))
+    window = np.lib.stride_tricks.sliding_window_view(np.pad(p, half, mode="edge"), 2 * half + 1)
+    steady = (p > STEADY_PEDAL_BAR) & (window.max(axis=1) - window.min(axis=1) <= STEADY_BAND_BAR)
+    return steady.astype(float)
+
+
+DERIVED: dict[str, tuple[tuple[str, ...], Callable[..., np.ndarray]]] = {
+    "jerk_mps3": (("t_s", "speed_kmh"), jerk_mps3),
+    "pedal_steady": (("t_s", "master_cylinder_bar"), pedal_steady),
+}
+DERIVED_RANGES = {
+    "jerk_mps3": Range(-INF, INF, "m/s3", "signed: the change of the car's acceleration"),
+    "pedal_steady": Range(0, 1, "", _FLAG),
+}
+
+
+def _with_derived(signals: Collection[str]) -> set[str]:
+    """The signal names a criterion may use: the recorded ones and the derived ones they allow."""
+    known = set(signals)
+    return known | {n for n, (needs, _) in DERIVED.items() if set(needs) <= known}
+
+
 # a run ends on the plant step nearest its duration_s, up to half a step later: 10 ms covers 100 Hz and up
 RUN_END_SLACK_S = 0.01
 
@@ -259,7 +333,7 @@ def parse_criteria(
     out: list[Criterion] = []
     seen: dict[str, int] = {}
     for i, item in enumerate(data):
-        c = _parse_one(item, f"{where}: criteria[{i}]", set(signals), set(summary_keys), duration_s)
+        c = _parse_one(item, f"{where}: criteria[{i}]", _with_derived(signals), set(summary_keys), duration_s)
         if c.name in seen:
             raise CriteriaError(f"{where}: criteria[{i}] ({c.name}): name already used by criteria[{seen[c.name]}]")
         seen[c.name] = i
@@ -421,12 +495,12 @@ def reachable(c: Criterion, duration_s: float | None = None) -> tuple[Range, str
         else:
             span, why = INF, "a time, never negative"
         return Range(0, span + RUN_END_SLACK_S, "s", why), f"duration_s of {c.signal}"
-    r = RANGES.get(c.signal, _UNBOUNDED)
+    r = RANGES.get(c.signal) or DERIVED_RANGES.get(c.signal, _UNBOUNDED)
     if r.in_run and duration_s is not None:
         r = r._replace(hi=duration_s + RUN_END_SLACK_S)
     lo, hi, why, what = r.lo, r.hi, f"{c.signal}: {r.why}", c.signal
     if c.minus is not None:
-        m = RANGES.get(c.minus, _UNBOUNDED)
+        m = RANGES.get(c.minus) or DERIVED_RANGES.get(c.minus, _UNBOUNDED)
         lo, hi, what = lo - m.hi, hi - m.lo, f"{c.signal} - {c.minus}"
         why = f"{c.signal} {_span(r.lo, r.hi, r.unit)} less {c.minus} {_span(m.lo, m.hi, m.unit)}"
     if c.stat in ("rms", "absmax"):  # of the magnitude
@@ -484,10 +558,15 @@ def _measure(c: Criterion, signals: Mapping[str, Any], summary: Mapping[str, Any
     names = {n for n in (c.signal, c.minus, *(w.signal for w in c.when)) if n is not None}
     if c.window_s is not None or c.stat == "duration_s":
         names.add(TIME)
-    for n in sorted(names):
+    derived = {n for n in names if n in DERIVED and n not in signals}
+    needed = names - derived | {m for d in derived for m in DERIVED[d][0]}
+    for n in sorted(needed):
         if n not in signals:
             return None, f"signal {n} not recorded"
-    cols = {n: np.asarray(signals[n], dtype=float) for n in names}
+    cols = {n: np.asarray(signals[n], dtype=float) for n in names - derived}
+    for n in derived:
+        needs, f = DERIVED[n]
+        cols[n] = f(*(np.asarray(signals[m], dtype=float) for m in needs))
     if len({a.shape for a in cols.values()}) != 1 or next(iter(cols.values())).ndim != 1:
         return None, f"signals {', '.join(sorted(cols))} are not columns of equal length"
     x = cols[c.signal] - cols[c.minus] if c.minus else cols[c.signal]  # type: ignore[index]
@@ -497,6 +576,8 @@ def _measure(c: Criterion, signals: Mapping[str, Any], summary: Mapping[str, Any
     cond = np.ones(x.shape, dtype=bool)
     for w in c.when:
         cond &= RELATIONS[w.relation][0](cols[w.signal], w.threshold)
+    for n in derived:  # a derived signal's undefined samples (the jerk's first two) are not selected
+        cond &= np.isfinite(cols[n])
     if c.stat in _CONDITION_STATS:  # the window is the whole; `when` is what is counted in it
         if not base.any():
             return None, "no samples selected"

@@ -36,6 +36,9 @@ plant:
     light_load_efficiency_loss: 0.25      # heat loss and slow combustion at light load
     fuel_lhv_mj_kg: 43.0                  # gasoline
     aux_loss_nm: 1.0                      # T_LOSS of eq. (7): alternator-free HEV accessories
+    # chosen default, docs/model.md#engine: leaving fuel cut at idle, the torque returns over 0.2 s
+    # (about 9 N m of drag); at once it jerked the car by 13 m/s^3 (paper_30kw_II, docs/energy.md#jerk)
+    fuel_resume_rate_nm_s: 50.0
     ool_torque_fraction: 0.85
     ool_min_speed_rpm: 1200.0
     ool_max_speed_rpm: 5600.0
@@ -114,6 +117,11 @@ plant:
     relief_bar: 150.0
     leakage_cm3_s: 0.2
     initial_bar: 110.0
+  clutch:
+    # chosen default, docs/model.md#engine: the start clutch's torque ramps while it slips; wet start
+    # clutches of belt CVTs pass their launch torque in 0.3-1 s (50-300 N m/s); at 100 N m/s the release
+    # at the lowest ratio changes the deceleration by g eta rate / M_s = 3.1 m/s^3 (docs/energy.md#jerk)
+    torque_rate_nm_s: 100.0
 
 regen:
   v1_kmh: 10.0                            # chosen default, docs/model.md#weight-factors

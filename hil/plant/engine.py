@@ -125,6 +125,14 @@ class EngineParams:
         unit="N m",
         why="belt-driven accessories take a few N m; 50 N m is a big truck's",
     )
+    fuel_resume_rate_nm_s: float = param(
+        "rate at which the brake torque rises when fuel returns at idle after a fuel cut (drive pedal released)",
+        gt=0,
+        within=(10, 10_000),
+        unit="N m/s",
+        why="injection resumes cylinder by cylinder with the ignition retarded, then advanced back, over "
+        "0.1-0.5 s for the 5-15 N m of fuel-cut drag (10-150 N m/s); 10000 N m/s is a step within 1 ms",
+    )
     ool_torque_fraction: float = param(
         "optimal operating line as a fraction of full-load torque",
         gt=0,

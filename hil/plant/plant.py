@@ -11,9 +11,10 @@ from typing import NamedTuple
 import numpy as np
 
 from hil.params import param, require
-from hil.plant import battery, cvt, engine, motor, vehicle, wheel_brakes
+from hil.plant import battery, clutch, cvt, engine, motor, vehicle, wheel_brakes
 from hil.plant.accumulator import AccumulatorParams, fluid_cm3, fluid_step_cm3, pressure_bar
 from hil.plant.battery import BatteryParams
+from hil.plant.clutch import ClutchParams
 from hil.plant.cvt import CvtParams
 from hil.plant.engine import EngineParams
 from hil.plant.hev_strategy import COAST, StrategyParams, split
@@ -41,6 +42,7 @@ class PlantParams:
     wheel_brakes: WheelBrakeParams
     reducing_valve: ReducingValveParams
     accumulator: AccumulatorParams
+    clutch: ClutchParams
     auxiliary_electrical_load_w: float = param(
         "12 V system load on the traction battery (DC-DC)",
         ge=0,
@@ -133,6 +135,20 @@ class PlantState(NamedTuple):
     accel_mps2: float = 0.0
     front_valve_active: bool = False
     clutch_locked: bool = False
+    # the energy ledger's accumulators (docs/energy.md), J, cumulative like the energies above: a stop's
+    # ledger is the difference of two samples
+    road_load_j: float = 0.0  # rolling and aerodynamic resistance x distance
+    climb_j: float = 0.0  # potential energy gained (the grade's part of F_L x distance)
+    front_friction_j: float = 0.0  # the front axle's share of friction_braking_j
+    engine_drag_j: float = 0.0  # at the shaft: fuel-cut friction and T_LOSS while the wheels drive it
+    driveline_loss_j: float = 0.0  # CVT and final drive: the shaft's work less the wheels' (eq. 6's eta)
+    regen_shaft_j: float = 0.0  # the motor's regen torque x shaft speed
+    regen_wheel_j: float = 0.0  # the same at the wheels, through 1/(eta_T eta_D) (eq. 6 as implemented)
+    # the start clutch (hil/plant/clutch.py): the torque it passed in the last step, referred to eq. (6)'s
+    # driving efficiency (so the wheels' force is continuous when it starts to slip), and its energies
+    clutch_torque_nm: float = 0.0
+    clutch_in_j: float = 0.0  # the shaft's work into the slipping clutch (at idle speed)
+    clutch_slip_j: float = 0.0  # what the slip turned into heat: torque x (idle - the CVT side's speed)
 
 
 class PlantFaults(NamedTuple):
@@ -429,6 +445,10 @@ class Plant:
         self._aero = 0.5 * vp.air_density_kg_m3 * vp.drag_coefficient * vp.frontal_area_m2
         self._cell_j_per_soc = 3.6e6 * p.battery.capacity_kwh
         self._m_static = p.vehicle.mass_kg + p.vehicle.wheel_inertia_kg_m2 / p.vehicle.tyre_radius_m**2
+        self._eta = vp.cvt_efficiency * vp.final_drive_efficiency  # eta_T eta_D of eq. (6)
+        self._eta_bw = 1.0 / self._eta
+        self._clutch_step = p.clutch.torque_rate_nm_s * dt_s
+        self._resume_step = p.engine.fuel_resume_rate_nm_s * dt_s
         self.inject(HEALTHY)
 
     def inject(self, faults: PlantFaults) -> None:
@@ -588,6 +608,9 @@ class Plant:
         t_e = (
             0.0 if decoupled else engine.brake_torque_nm(pe, plan.engine_torque_request_nm, w, t_e_max, t_fric, fuelled)
         )
+        prev_te = s.engine_torque_nm
+        if accelerator <= 0.0 and prev_te < 0.0 and t_e > prev_te + self._resume_step and not decoupled:
+            t_e = prev_te + self._resume_step  # fuel returns at idle: the torque comes back along a ramp
         regen_avail = 0.0
         if locked:
             batt_nm = chg_lim / w
@@ -604,10 +627,21 @@ class Plant:
         if locked:
             t_shaft = t_e + t_m - pe.aux_loss_nm
             j_shaft = self._j_motor if decoupled else self._j_shaft
-        else:  # launch: the clutch slips with the shaft held at idle; released otherwise
-            t_shaft = t_e + t_m - pe.aux_loss_nm if accelerator > 0.0 else 0.0
-            t_shaft = t_shaft if t_shaft > 0.0 else 0.0
+        else:  # the clutch slips with the shaft held at idle: engaging for a launch, releasing otherwise
+            drive = t_e + t_m - pe.aux_loss_nm if accelerator > 0.0 else 0.0
+            # (a clutch opened above idle by a fault passes nothing: the idling engine is the slower side)
+            slips = w_wheel_shaft < self._w_idle
+            t_shaft = clutch.slip_torque_nm(s.clutch_torque_nm, drive, self._clutch_step) if slips else 0.0
             j_shaft = 0.0
+            if accelerator <= 0.0:  # releasing: the idling engine gives what the clutch still passes
+                t_e = t_shaft + pe.aux_loss_nm - t_m
+            elif t_shaft < drive:  # engaging: the shaft held at idle gives only what passes, the motor first
+                excess = drive - t_shaft
+                cut = t_m if t_m < excess else excess
+                if cut > 0.0:
+                    t_m -= cut
+                    excess -= cut
+                t_e -= excess
         vp = p.vehicle
         i_d = cvt.desired_ratio(p.cvt, pe.ool(plan.engine_power_w), v, vp.tyre_radius_m, vp.final_drive_ratio)
         aux = p.auxiliary_electrical_load_w
@@ -638,10 +672,31 @@ class Plant:
         dx = x1 - x0
         accel = (v1 - v) / dt
         v_mid = 0.5 * (v + v1)
-        road = (self._crr_mg * cos_g if v_mid > 0.0 else 0.0) + self._aero * v_mid * v_mid + self._m_g * sin_g
+        rolling_aero = (self._crr_mg * cos_g if v_mid > 0.0 else 0.0) + self._aero * v_mid * v_mid
+        climb_n = self._m_g * sin_g
+        road = rolling_aero + climb_n
         friction_n = brake_nm / vp.tyre_radius_m if dx > 0.0 else 0.0
+        front_n = t_front / vp.tyre_radius_m if dx > 0.0 else 0.0
         # what the shaft gave the wheels: the car's inertia force plus everything resisting it
         wheel_n = self._m_static * accel + road + friction_n
+        # the ledger's driveline loss (docs/energy.md): eq. (6) passes the shaft's work to the wheels times
+        # eta while the shaft torque drives and 1/eta while it brakes, so what the shaft gave is the wheels'
+        # work over that factor and the driveline kept the difference (either way the work flows)
+        driveline = wheel_n * dx * ((self._eta_bw if t_shaft >= 0.0 else self._eta) - 1.0)
+        drag = 0.0
+        if locked and t_shaft < 0.0 and t_e <= 0.0:
+            drag = (pe.aux_loss_nm - t_e) * w * dt
+        regen_shaft = regen * w * dt
+        if locked:  # what the clutch passed: the shaft's torque less what its inertia took, at eq. (6)'s eta
+            w1 = ratio1 * self._gear * v1
+            passed = t_shaft - j_shaft * (w1 - w) / dt
+            clutch_nm = passed if t_shaft >= 0.0 else passed * self._eta_bw * self._eta_bw
+            clutch_in = 0.0
+            clutch_slip = 0.0
+        else:
+            clutch_nm = t_shaft
+            clutch_in = t_shaft * w * dt
+            clutch_slip = t_shaft * (w - w_wheel_shaft) * dt
         current = battery.current_a(ocv, r, terminal)
         fuel_rate = self._idle_fuel_g_s if decoupled else engine.fuel_rate_g_s(pe, t_e, w, t_fric, t_e_max)
         return _new_state(
@@ -686,5 +741,15 @@ class Plant:
                 accel,
                 valve_active,
                 locked,
+                s.road_load_j + rolling_aero * dx,
+                s.climb_j + climb_n * dx,
+                s.front_friction_j + front_n * dx,
+                s.engine_drag_j + drag,
+                s.driveline_loss_j + driveline,
+                s.regen_shaft_j + regen_shaft,
+                s.regen_wheel_j + regen_shaft * self._eta_bw,
+                clutch_nm,
+                s.clutch_in_j + clutch_in,
+                s.clutch_slip_j + clutch_slip,
             ),
         )

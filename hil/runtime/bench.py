@@ -14,6 +14,7 @@ from hil.faults import Fault
 from hil.io.can.port import CanPort
 from hil.io.can.signals import SendSchedule
 from hil.io.record import schema
+from hil.io.record.ledger import Ledger, LedgerSpec
 from hil.plant import driver, wheel_brakes
 from hil.plant.driving_schedule import Schedule
 from hil.plant.plant import Plant, PlantInputs, PlantState, heun
@@ -261,6 +262,11 @@ class BenchCore:
             self.integrity.tolerance_s,
         )
         self._recent_master_bar = [0.0] * RECENT_CYCLES
+        # the energy ledger (docs/energy.md), sampled where the record samples its rows
+        self.algorithm = bench.bcu.algorithm  # the bench's; a scenario may name another (summarize knows)
+        self.ledger = Ledger(LedgerSpec(p, vehicle.regen))
+        self._ledger_every = bench.record.decimation
+        self.ledger.sample(self.state, 0.0)
         self.braking_demand_nm = 0.0
         self.braking_deficit_nm = 0.0
         # what the BCU says of itself (BCU_Status): mode 2 is fail-safe
@@ -323,10 +329,13 @@ class BenchCore:
         return [] if self.faults is None else self.faults.active()
 
     def reset_tracking(self) -> None:
-        """The speed error against the schedule counts from here (a scenario started in a running daemon)."""
+        """The speed error against the schedule and the energy ledger count from here (a scenario started in a
+        running daemon)."""
         self.tracking = Tracking()
         if self._fast is not None:
             self._fast.reset_tracking()
+        self.ledger = Ledger(self.ledger.spec)  # and the ledger: its stops are the scenario's
+        self.ledger.sample(self.state, self.inputs.accelerator)
 
     # -- the plant step ------------------------------------------------------------------------------
 
@@ -346,6 +355,8 @@ class BenchCore:
         fast = self._compiled_now()
         if fast is not None:
             fast.steps(n)
+            if self.k % self._ledger_every == 0:
+                self.ledger.sample(self.state, self.inputs.accelerator)
         else:
             for _ in range(n):
                 self.step()
@@ -355,6 +366,8 @@ class BenchCore:
         fast = self._compiled_now()
         if fast is not None:
             fast.steps(1)
+            if self.k % self._ledger_every == 0:
+                self.ledger.sample(self.state, self.inputs.accelerator)
             return
         if self.faults is not None:
             self.faults.step(self)
@@ -401,6 +414,8 @@ class BenchCore:
             tr.sum_sq_kmh2 += err * err
             if err > tr.max_kmh:
                 tr.max_kmh = err
+        if self.k % self._ledger_every == 0:
+            self.ledger.sample(s, u.accelerator)
 
     def _replay(
         self, k: int, accelerator: float, brake: float, override: float | None

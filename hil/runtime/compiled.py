@@ -26,7 +26,7 @@ from hil.plant.table import Rows, Table
 log = logging.getLogger("hil.compiled")
 
 # -- the state vector's cells ----------------------------------------------------------------------
-N_PLANT = len(PlantState._fields)  # 39: PlantState in its field order, bools as 0.0/1.0
+N_PLANT = len(PlantState._fields)  # 49: PlantState in its field order, bools as 0.0/1.0
 (
     U_ACCEL,
     U_BRAKE,
@@ -167,6 +167,8 @@ _SCALARS = (
     "off_b",
     "off_ool",
     "off_fv",
+    "clutch_step",
+    "resume_step",
 )
 N_SCALARS = len(_SCALARS)
 # the kernel reads its constants by these names (numba folds module globals into the code)
@@ -272,6 +274,8 @@ N_SCALARS = len(_SCALARS)
     OFF_B,
     OFF_OOL,
     OFF_FV,
+    CLUTCH_STEP,
+    RESUME_STEP,
 ) = range(N_SCALARS)
 SOC_WIDTH, SHAFT_WIDTH = 5, 3
 
@@ -403,6 +407,8 @@ def constants(plant: Plant, driver: Any, sensor: Any, integrity: Any, wheel_per_
         "off_b": offsets[2],
         "off_ool": offsets[3],
         "off_fv": offsets[4],
+        "clutch_step": plant._clutch_step,
+        "resume_step": plant._resume_step,
     }
     assert set(values) == set(_SCALARS), set(_SCALARS) ^ set(values)
     head = np.array([float(values[name]) for name in _SCALARS], dtype=np.float64)
@@ -688,6 +694,9 @@ def plant_step(c, st, scratch, k1, k2):
         t_e = -t_fric
     else:
         t_e = t_e_max if req_e > t_e_max else req_e
+    prev_te = st[19]
+    if accelerator <= 0.0 and prev_te < 0.0 and t_e > prev_te + c[RESUME_STEP] and not decoupled:
+        t_e = prev_te + c[RESUME_STEP]
     regen_avail = 0.0
     if locked:
         batt_nm = chg_lim / w
@@ -703,9 +712,24 @@ def plant_step(c, st, scratch, k1, k2):
         t_shaft = t_e + t_m - c[AUX_LOSS_NM]
         j_shaft = c[J_MOTOR] if decoupled else c[J_SHAFT]
     else:
-        t_shaft = t_e + t_m - c[AUX_LOSS_NM] if accelerator > 0.0 else 0.0
+        # slip_torque_nm of hil/plant/clutch.py
+        drive = t_e + t_m - c[AUX_LOSS_NM] if accelerator > 0.0 else 0.0
+        prev_clutch = st[46]
+        lo, hi = prev_clutch - c[CLUTCH_STEP], prev_clutch + c[CLUTCH_STEP]
+        t_shaft = lo if drive < lo else (hi if drive > hi else drive)
         t_shaft = t_shaft if t_shaft > 0.0 else 0.0
+        if not w_wheel_shaft < w_idle:
+            t_shaft = 0.0
         j_shaft = 0.0
+        if accelerator <= 0.0:
+            t_e = t_shaft + c[AUX_LOSS_NM] - t_m
+        elif t_shaft < drive:
+            excess = drive - t_shaft
+            cut = t_m if t_m < excess else excess
+            if cut > 0.0:
+                t_m -= cut
+                excess -= cut
+            t_e -= excess
     # desired_ratio of hil/plant/cvt.py with the engine's operating line
     w_d = table(c, int(c[OFF_OOL]), c[OOL_X0], c[OOL_INV_DX], int(c[OOL_LAST]), plan_power)
     radius, big_n = c[TYRE_R], c[FINAL_DRIVE]
@@ -763,9 +787,28 @@ def plant_step(c, st, scratch, k1, k2):
     dx = x1 - x0
     accel = (v1 - v) / dt
     v_mid = 0.5 * (v + v1)
-    road = (c[CRR_MG] * cos_g if v_mid > 0.0 else 0.0) + c[AERO] * v_mid * v_mid + c[M_G] * sin_g
+    rolling_aero = (c[CRR_MG] * cos_g if v_mid > 0.0 else 0.0) + c[AERO] * v_mid * v_mid
+    climb_n = c[M_G] * sin_g
+    road = rolling_aero + climb_n
     friction_n = brake_nm / radius if dx > 0.0 else 0.0
+    front_n = t_front / radius if dx > 0.0 else 0.0
     wheel_n = c[M_STATIC] * accel + road + friction_n
+    # the ledger's split of the wheels' work into the shaft (Plant.step)
+    driveline = wheel_n * dx * ((c[ETA_BW] if t_shaft >= 0.0 else c[ETA_FW]) - 1.0)
+    drag = 0.0
+    if locked and t_shaft < 0.0 and t_e <= 0.0:
+        drag = (c[AUX_LOSS_NM] - t_e) * w * dt
+    regen_shaft = regen * w * dt
+    if locked:
+        w1 = ratio1 * c[GEAR] * v1
+        passed = t_shaft - j_shaft * (w1 - w) / dt
+        clutch_nm = passed if t_shaft >= 0.0 else passed * c[ETA_BW] * c[ETA_BW]
+        clutch_in = 0.0
+        clutch_slip = 0.0
+    else:
+        clutch_nm = t_shaft
+        clutch_in = t_shaft * w * dt
+        clutch_slip = t_shaft * (w - w_wheel_shaft) * dt
     disc = ocv * ocv - 4.0 * r * terminal
     current = (ocv - math.sqrt(disc if disc > 0.0 else 0.0)) / (2.0 * r)
     # fuel_rate_g_s of hil/plant/engine.py
@@ -821,6 +864,16 @@ def plant_step(c, st, scratch, k1, k2):
     st[36] = accel
     st[37] = 1.0 if valve_active else 0.0
     st[38] = 1.0 if locked else 0.0
+    st[39] = st[39] + rolling_aero * dx
+    st[40] = st[40] + climb_n * dx
+    st[41] = st[41] + front_n * dx
+    st[42] = st[42] + drag
+    st[43] = st[43] + driveline
+    st[44] = st[44] + regen_shaft
+    st[45] = st[45] + regen_shaft * c[ETA_BW]
+    st[46] = clutch_nm
+    st[47] = st[47] + clutch_in
+    st[48] = st[48] + clutch_slip
 
 
 @_jit

@@ -106,6 +106,9 @@ def summarize(
     if scenario is not None and core.tracking.max_kmh > scenario.max_speed_error_kmh:
         checks.append(f"speed error {core.tracking.max_kmh:.2f} km/h above {scenario.max_speed_error_kmh:g}")
     e = energy(core.state)
+    algorithm = scenario.algorithm if scenario is not None and scenario.algorithm else core.algorithm
+    core.ledger.finish()
+    ledger = core.ledger.run(algorithm, core.state)
     faults = core.faults.report(core.t) if core.faults is not None else []
     started = [f for f in faults if f["start_s"] is not None]
     reactions = [f["reaction_s"] for f in started if f["reaction_s"] is not None]
@@ -125,6 +128,11 @@ def summarize(
         "fuel_g": e["fuel_g"],
         **soc_corrected(core.state, core.vehicle.plant.engine.fuel_lhv_mj_kg),
         "fuel_correction_g_per_wh": FUEL_PER_STORED_WH_G,
+        "recoverable_energy_wh": ledger["recoverable_wh"],
+        "ledger_closure_pct": ledger["closure_pct"],
+        "jerk_braking_p99_mps3": core.ledger.jerk_p99_mps3(),
+        "energy_ledger": ledger,
+        "ledger_stops": core.ledger.stops(algorithm),  # the record writes it to ledger.csv, not summary.json
         "soc_start": soc_start,
         "soc_end": e["soc_end"],
         "speed_error_rms_kmh": core.tracking.rms_kmh,

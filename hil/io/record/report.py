@@ -16,7 +16,8 @@ import numpy as np
 import yaml
 
 from hil.errors import PATH_CHARS, HilError, excerpt, is_file, one_line
-from hil.io.record.writer import CONFIG_YAML, SIGNALS_CSV, SUMMARY_JSON, read_signal_arrays
+from hil.io.record.ledger import CAUSES, OUT
+from hil.io.record.writer import CONFIG_YAML, LEDGER_CSV, SIGNALS_CSV, SUMMARY_JSON, read_signal_arrays
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -56,6 +57,7 @@ class Run:
     summary: dict[str, Any]
     config: dict[str, Any]
     signals: dict[str, np.ndarray]
+    ledger: dict[str, np.ndarray] | None = None  # ledger.csv's columns; None: a record from before it
 
     @property
     def scenario(self) -> str:
@@ -133,7 +135,12 @@ def load_run(run_dir: Path) -> Run:
     if not np.all(np.isfinite(signals["t_s"])):  # a plot's time axis needs finite limits
         row = int(np.flatnonzero(~np.isfinite(signals["t_s"]))[0]) + 2  # the header is line 1
         raise ReportError(f"{run_dir / SIGNALS_CSV}: line {row}: t_s is {signals['t_s'][row - 2]}")
-    return Run(run_dir, summary, config, signals)
+    ledger = None
+    if is_file(run_dir / LEDGER_CSV):
+        ledger = _read(run_dir / LEDGER_CSV, lambda _: read_signal_arrays(run_dir / LEDGER_CSV))
+        if any(f"{n}_wh" not in ledger for n in (*OUT, "recovered", *(f"short_{c}" for c in CAUSES))):
+            raise ReportError(f"{run_dir / LEDGER_CSV}: not an energy ledger (columns missing)")
+    return Run(run_dir, summary, config, signals, ledger)
 
 
 def _kind(value: object) -> str:
@@ -306,6 +313,129 @@ def build_figure(runs: Sequence[Run], title: str) -> Figure:
     return fig
 
 
+# the ledger figure's stacks: where the energy went, and the recoverable split into recovered and shortfall
+LEDGER_OUT_LABELS = {
+    "road_load": "road load",
+    "engine_drag": "engine drag",
+    "rear_friction": "rear friction",
+    "front_friction": "front friction",
+    "driveline_loss": "driveline loss",
+    "clutch_slip": "clutch slip",
+    "motor_loss": "motor and inverter loss",
+    "battery_loss": "battery loss",
+    "auxiliary_load": "12 V load",
+    "stored": "stored in the cells",
+}
+LEDGER_CAUSE_LABELS = {
+    "coasting": "coasting (no brake)",
+    "clutch_open": "clutch open",
+    "engine_drag": "engine drag",
+    "v1_v2_fade": "V1/V2 fade (W2)",
+    "torque_cap": "torque cap",
+    "soc_weight": "SOC weight (W1)",
+    "charge_power_limit": "charge-power limit",
+    "front_axle_limit": "front-axle limit (algorithm I)",
+    "lag": "lag (BCU cycle, CAN, sampling)",
+}
+
+
+def build_ledger_figure(run: Run, title: str) -> Figure:
+    """Two stacked bars per stop of the run's ledger: (a) where its energy went, (b) its recoverable energy
+    as recovered plus the shortfall by cause (docs/energy.md)."""
+    try:
+        from matplotlib.figure import Figure
+    except ImportError:
+        raise ReportError(MISSING_MPL) from None
+    assert run.ledger is not None
+    led = run.ledger
+    n = len(np.atleast_1d(led["start_s"]))
+    x = np.arange(1, n + 1)
+    fig = Figure(figsize=(10, 8), dpi=120, layout="constrained")
+    ax_out, ax_rec = fig.subplots(2, 1, sharex=True)
+    for ax, stacks, heading in (
+        (ax_out, [(LEDGER_OUT_LABELS[k], led[f"{k}_wh"]) for k in OUT], "(a) Where each stop's energy went"),
+        (
+            ax_rec,
+            [("recovered (regen at the wheels)", led["recovered_wh"])]
+            + [(LEDGER_CAUSE_LABELS[c], led[f"short_{c}_wh"]) for c in CAUSES],
+            "(b) Recoverable at the wheels: recovered and the shortfall by cause",
+        ),
+    ):
+        bottom_pos, bottom_neg = np.zeros(n), np.zeros(n)
+        for k, (label, values) in enumerate(stacks):
+            values = np.atleast_1d(values)
+            base = np.where(values >= 0.0, bottom_pos, bottom_neg)  # a negative term (energy drawn) hangs below 0
+            ax.bar(x, values, bottom=base, label=label, color=f"C{k % 10}", width=0.7)
+            bottom_pos += np.where(values >= 0.0, values, 0.0)
+            bottom_neg += np.where(values < 0.0, values, 0.0)
+        ax.set_title(heading, loc="left", fontsize=10)
+        ax.set_ylabel("energy [Wh]")
+        ax.axhline(0.0, color="black", lw=0.6)
+        ax.grid(True, axis="y", alpha=0.4)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+    ax_rec.set_xlabel("stop")
+    ax_rec.set_xticks(x)
+    fig.suptitle(_plain(title), fontsize=12)
+    return fig
+
+
+def _ledger_md(run: Run) -> list[str]:
+    """The run's ledger (summary.json's energy_ledger) and its stops (ledger.csv): nothing for a record
+    from before the ledger."""
+    led = run.summary.get("energy_ledger")
+    if not isinstance(led, dict):
+        return []
+    out = ["", f"## {run.path.name}: energy ledger (docs/energy.md)", ""]
+    in_cells = ["kinetic_in", "potential_in", "clutch_in"]
+    out.append(_row(["term", "Wh"]))
+    out.append("| --- | ---: |")
+    for k in (*in_cells, *OUT):
+        label = LEDGER_OUT_LABELS.get(k, k.replace("_", " "))
+        out.append(_row([label, _fmt(led.get(f"{k}_wh"), 2)]))
+    out.append(_row(["in, total", _fmt(led.get("total_in_wh"), 2)]))
+    out.append(_row(["out, total", _fmt(led.get("total_out_wh"), 2)]))
+    out.append(_row(["closure [%]", _fmt(led.get("closure_pct"), 3)]))
+    out.append(_row(["regen at the wheels", _fmt(led.get("regen_wheels_wh"), 2)]))
+    out.append(_row(["regen into the DC bus", _fmt(led.get("regen_dc_wh"), 2)]))
+    out.append(_row(["braking outside the stops", _fmt(led.get("braking_outside_stops_wh"), 2)]))
+    out += ["", _row(["recoverable", "recovered", *(LEDGER_CAUSE_LABELS[c] for c in CAUSES)])]
+    out.append("|" + " ---: |" * (2 + len(CAUSES)))
+    out.append(
+        _row(
+            [
+                _fmt(led.get("recoverable_wh"), 2),
+                _fmt(led.get("recovered_wh"), 2),
+                *(_fmt(led.get(f"short_{c}_wh"), 2) for c in CAUSES),
+            ]
+        )
+    )
+    if run.ledger is not None and len(np.atleast_1d(run.ledger["start_s"])):
+        led_rows = {k: np.atleast_1d(v) for k, v in run.ledger.items()}
+        head = ["stop", "start_s", "end_s", "from km/h", "in Wh", "friction Wh", "engine drag Wh", "stored Wh"]
+        head += ["recoverable Wh", "recovered Wh", "closure %"]
+        out += ["", _row(head), "|" + " ---: |" * len(head)]
+        for i in range(len(led_rows["start_s"])):
+            g = {name: float(v[i]) for name, v in led_rows.items()}
+            out.append(
+                _row(
+                    [
+                        str(i + 1),
+                        _fmt(g["start_s"], 2),
+                        _fmt(g["end_s"], 2),
+                        _fmt(g["speed_start_kmh"], 1),
+                        _fmt(g["total_in_wh"], 2),
+                        _fmt(g["rear_friction_wh"] + g["front_friction_wh"], 2),
+                        _fmt(g["engine_drag_wh"], 2),
+                        _fmt(g["stored_wh"], 2),
+                        _fmt(g["recoverable_wh"], 2),
+                        _fmt(g["recovered_wh"], 2),
+                        _fmt(g["closure_pct"], 3),
+                    ]
+                )
+            )
+    return out
+
+
 def _file_name(name: str) -> str:
     """A scenario's name as a file name: the summary's is text a record holds (a "/" or ".." in it must
     not write the figure elsewhere)."""
@@ -391,7 +521,7 @@ def _markdown(runs: Sequence[Run], images: Sequence[Path], title: str) -> str:
     out.append("")
     out += [f"![{p.stem}]({p.name})" for p in images]
     for r in runs:
-        out += _faults_md(r) + _checks_md(r)
+        out += _ledger_md(r) + _faults_md(r) + _checks_md(r)
     return "\n".join(out) + "\n"
 
 
@@ -408,7 +538,13 @@ def write_report(run_dirs: Sequence[Path], out_dir: Path, title: str | None = No
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
         _figure(runs, fig_path, title)
-        md_path.write_text(_markdown(runs, [fig_path], title), encoding="utf-8")
+        images = [fig_path]
+        for r, label in zip(runs, run_labels(runs)):  # a ledger figure per run that has stops
+            if r.ledger is not None and len(np.atleast_1d(r.ledger["start_s"])):
+                path = out_dir / f"ledger_{_file_name(r.path.name)}.png"
+                build_ledger_figure(r, f"Energy ledger per stop: {label}").savefig(path, dpi=120)
+                images.append(path)
+        md_path.write_text(_markdown(runs, images, title), encoding="utf-8")
     except OSError as e:
         raise ReportError(f"{e.filename or out_dir}: cannot write the report: {e.strerror}") from None
-    return [fig_path, md_path]
+    return [*images, md_path]

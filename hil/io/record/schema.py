@@ -75,6 +75,39 @@ COLUMNS_SPEC: tuple[Column, ...] = (
         "the demand minus what the car got (friction and regen at the wheels); > 0: braking lost",
         "b.braking_deficit_nm",
     ),
+    Column("clutch_locked", "1", "the clutch closed (0: open or slipping)", "float(b.state.clutch_locked)"),
+    Column("charge_limit_w", "W", "the battery's charge-power limit", "b.state.charge_limit_w"),
+    # the energy ledger's cumulative energies (docs/energy.md): a stop's ledger is the difference of two rows
+    Column("traction_j", "J", "shaft work delivered to the wheels", "b.state.traction_j"),
+    Column("powertrain_braking_j", "J", "work the wheels gave the shaft", "b.state.powertrain_braking_j"),
+    Column("friction_j", "J", "friction brakes, both axles", "b.state.friction_braking_j"),
+    Column("front_friction_j", "J", "friction brakes, front axle", "b.state.front_friction_j"),
+    Column("road_load_j", "J", "rolling and aerodynamic resistance", "b.state.road_load_j"),
+    Column("climb_j", "J", "potential energy gained on the grade", "b.state.climb_j"),
+    Column(
+        "engine_drag_j", "J", "engine friction and T_LOSS while the wheels drive the shaft", "b.state.engine_drag_j"
+    ),
+    Column(
+        "driveline_loss_j",
+        "J",
+        "CVT and final drive loss (the shaft's work less the wheels')",
+        "b.state.driveline_loss_j",
+    ),
+    Column("regen_shaft_j", "J", "the motor's regen torque x shaft speed", "b.state.regen_shaft_j"),
+    Column("regen_wheel_j", "J", "regen at the wheels (through 1/(eta_T eta_D))", "b.state.regen_wheel_j"),
+    Column(
+        "clutch_torque_nm",
+        "N m",
+        "torque the start clutch passed (referred to eq. 6's eta)",
+        "b.state.clutch_torque_nm",
+    ),
+    Column("clutch_in_j", "J", "the shaft's work into the slipping clutch", "b.state.clutch_in_j"),
+    Column("clutch_slip_j", "J", "the slipping clutch's heat", "b.state.clutch_slip_j"),
+    Column(
+        "battery_terminal_j", "J", "energy from the battery's terminals (< 0: charged)", "b.state.battery_terminal_j"
+    ),
+    Column("battery_loss_j", "J", "the battery's resistive loss", "b.state.battery_loss_j"),
+    Column("battery_cell_j", "J", "energy taken from the cells, OCV x I (< 0: stored)", "b.state.battery_cell_j"),
 )
 COLUMNS: tuple[str, ...] = tuple(c.name for c in COLUMNS_SPEC)
 # one function for the whole row, made from the getters once: a row costs what a hand-written tuple does
@@ -103,6 +136,9 @@ SUMMARY_KEYS = (
     "friction_energy_wh",
     "fuel_g",
     "fuel_soc_corrected_g",
+    "recoverable_energy_wh",
+    "ledger_closure_pct",
+    "jerk_braking_p99_mps3",
     "battery_energy_change_wh",
     "net_energy_change_pct",
     "soc_start",

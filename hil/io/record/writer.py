@@ -25,6 +25,8 @@ SIGNALS_CSV = "signals.csv"
 SUMMARY_JSON = "summary.json"
 CONFIG_YAML = "config.yaml"
 TIMING_JSON = "timing.json"
+LEDGER_CSV = "ledger.csv"  # the energy ledger, one row per stop (hil/io/record/ledger.py)
+LEDGER_STOPS = "ledger_stops"  # the summary's key for those rows: written to LEDGER_CSV, not to summary.json
 CAN_LOG = {"blf": "can.blf", "log": "can.log"}
 BATCH = 64  # items handed to the writer at a time: a list append per item instead of a locked queue put
 _STOP = object()
@@ -181,10 +183,13 @@ class RunRecorder:
     def finish(self, summary: dict[str, Any], config: dict[str, Any], timing: dict[str, Any]) -> Path:
         """Flush everything queued, write summary, config and timing, and publish the directory."""
         summary = {**summary, "dropped_records": self.dropped}
+        stops = summary.pop(LEDGER_STOPS, None)
         try:
             self.flush()
         finally:  # the summary even of a record that failed: it stays in .partial/, never published
             try:
+                if stops is not None:
+                    write_ledger(self.partial / LEDGER_CSV, stops)
                 (self.partial / SUMMARY_JSON).write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
                 (self.partial / CONFIG_YAML).write_text(yaml.safe_dump(config, sort_keys=False), encoding="utf-8")
                 (self.partial / TIMING_JSON).write_text(json.dumps(timing, indent=2) + "\n", encoding="utf-8")
@@ -225,3 +230,14 @@ def read_signal_arrays(path: str | os.PathLike[str], max_rows: int | None = None
 def read_signals(path: str | os.PathLike[str]) -> dict[str, list[float]]:
     """signals.csv as columns of plain floats (for tests and tools); every value exactly as recorded."""
     return {name: column.tolist() for name, column in read_signal_arrays(path).items()}
+
+
+def write_ledger(path: str | os.PathLike[str], stops: Sequence[dict[str, float]]) -> None:
+    """The stops' ledger rows as CSV (hil.io.record.ledger's columns; a header only for a run without stops)."""
+    from hil.io.record.ledger import stop_columns
+
+    columns = stop_columns()
+    with open(path, "w", encoding="utf-8", newline="") as f:
+        f.write(",".join(columns) + "\n")
+        for row in stops:
+            f.write(",".join(repr(float(row[c])) if c != "stop" else str(int(row[c])) for c in columns) + "\n")
