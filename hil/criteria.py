@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import operator
 from collections.abc import Callable, Collection, Mapping
@@ -225,6 +226,19 @@ def _with_derived(signals: Collection[str]) -> set[str]:
     return known | {n for n, (needs, _) in DERIVED.items() if set(needs) <= known}
 
 
+KNOWN_SHOWN = 12  # names an error lists of a longer set: its message stays one short line
+
+
+def _known(name: object, known: Collection[str], where: str) -> str:
+    """What an error about an unknown name says of the known ones: the closest, else the first few."""
+    close = difflib.get_close_matches(str(name), known, n=3)
+    if close:
+        return f"did you mean {' or '.join(close)}?"
+    names = sorted(known)
+    more = f", ... ({len(names)} in all, the names in a {where})" if len(names) > KNOWN_SHOWN else ""
+    return f"known: {', '.join(names[:KNOWN_SHOWN])}{more}"
+
+
 # a run ends on the plant step nearest its duration_s, up to half a step later: 10 ms covers 100 Hz and up
 RUN_END_SLACK_S = 0.01
 
@@ -370,7 +384,7 @@ def _parse_one(raw: object, at: str, signals: set[str], summary_keys: set[str], 
         if not isinstance(v, str):
             fail(f"{key}: expected a signal name, got {_kind(v)}")
         if v not in signals:
-            fail(f"{'' if key == 'signal' else key + ': '}unknown signal {v!r} (known: {', '.join(sorted(signals))})")
+            fail(f"{'' if key == 'signal' else key + ': '}unknown signal {v!r} ({_known(v, signals, 'signals.csv')})")
         return v
 
     def keys(key: str, mapping: object, known: tuple[str, ...], required: tuple[str, ...], form: str) -> dict:
@@ -395,7 +409,7 @@ def _parse_one(raw: object, at: str, signals: set[str], summary_keys: set[str], 
     if "summary" in item:
         summary = text("summary")
         if summary not in summary_keys:
-            fail(f"unknown summary key {summary!r} (known: {', '.join(sorted(summary_keys))})")
+            fail(f"unknown summary key {summary!r} ({_known(summary, summary_keys, 'summary.json')})")
         for key in _SIGNAL_ONLY:
             if key in item:
                 fail(f"{key}: applies to signal criteria only, not to summary: {summary}")

@@ -3,8 +3,9 @@
 and cross-process (spawned BCU over udp_multicast in a private network namespace; needs root), each
 set against the libraries' own floor for the same frames measured in the same run.
 
-The cross-process run is pinned to one CPU (`taskset -c CPU`, which the spawned BCU inherits): in
-lockstep the two processes take turns, and one CPU hands over faster than two (docs/architecture.md).
+With --cpu N the cross-process run is pinned to one CPU (`taskset -c N`, which the spawned BCU inherits),
+so that bench and BCU take turns there; by default the kernel places them (measured on a quiet 2-core
+machine, 2026-12-18: 31.7x on two CPUs, 19.9x pinned to one).
 Its real-time factor is given both for the loop and for the process's wall time including start-up
 (imports, the compiled plant's cache, the BCU's spawn and handshake).
 
@@ -172,7 +173,7 @@ def main() -> None:
     ap.add_argument("--scenario", default="udds")
     ap.add_argument("--budget-only", action="store_true", help="only the per-cycle time budget, no runs")
     ap.add_argument("--floor", metavar="INTERFACE", help=argparse.SUPPRESS)  # run in the namespace by main()
-    ap.add_argument("--cpu", type=int, default=0, help="the CPU the cross-process run is pinned to (default 0)")
+    ap.add_argument("--cpu", type=int, help="pin the cross-process run (bench and spawned BCU) to this CPU")
     args = ap.parse_args()
     if args.floor:
         print_floor(args.floor, floor(args.floor, "239.74.163.9"))
@@ -203,7 +204,8 @@ def main() -> None:
             )
             print(r.stdout, end="")
             udp_floor = float(r.stdout.split(":")[-1].split("us per")[0])
-            pin = ["taskset", "-c", str(args.cpu)]
+            pin = [] if args.cpu is None else ["taskset", "-c", str(args.cpu)]
+            where = "" if args.cpu is None else f", both on CPU {args.cpu}"
             t = run(
                 ROOT / "configs/bench/udp_multicast.yaml",
                 Path(tmp) / "udp",
@@ -211,7 +213,7 @@ def main() -> None:
                 [*netns.exec_prefix(name), *pin],
             )
             print_run(
-                f"{args.scenario}, cross-process (udp_multicast, spawned BCU, both on CPU {args.cpu})",
+                f"{args.scenario}, cross-process (udp_multicast, spawned BCU{where})",
                 t,
                 simulated,
                 udp_floor,

@@ -84,3 +84,11 @@ criteria:
     when: [{signal: speed_kmh, lt: 9.5}, {signal: speed_kmh, gt: 0.5}, {signal: master_cylinder_bar, gt: 1.0}]
     min: -0.3
     max: 0.3
+  - name: smooth_with_a_steady_pedal
+    description: "with a steady pedal above 2 km/h, jerk stays under 5 m/s^3 (docs/energy.md#jerk)"
+    signal: jerk_mps3
+    stat: absmax
+    when:
+      - {signal: speed_kmh, gt: 2.0}
+      - {signal: pedal_steady, ge: 1}
+    max: 5.0

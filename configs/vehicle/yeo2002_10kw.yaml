@@ -130,6 +130,15 @@ regen:
   soc_zero_weight_pct: 90.0               # (paper, Fig. 3a)
   torque_fraction_of_max: 0.5             # (paper: half of the maximum motor torque)
   brake_detect_bar: 0.3                   # six times the sensor noise (0.05 bar)
+  pressure_filter_s: 0.03                 # the BCU's filter on P_m for the regen request (docs/model.md#pressure-filter-and-rate-limit)
+  regen_rise_nm_s: 100.0                  # the regen request rises at most this fast; it falls at once
+  front_axle_form: paper                  # the paper's eq. (2) T_R = i N T_REG (driveline: with eta and engine drag)
+  eq3_form: split                         # eq. (3) with T_R over the two front calipers (literal: the paper's print)
+  driveline_efficiency: 0.873             # the BCU's eta_CVT eta_FD (front_axle_form driveline)
+  engine_drag_nm: 8.639                   # the BCU's drag estimate c0 + c1 n + c2 n^2, n in 1000 r/min (driveline)
+  engine_drag_per_krpm_nm: 1.528
+  engine_drag_per_krpm2_nm: 0.382
+  engine_drag_above_rpm: 880.0            # none below: the plant refuels below 840 r/min
 
 driver:
   kp_per_mps: 0.6

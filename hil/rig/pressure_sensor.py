@@ -6,6 +6,8 @@ import math
 import random
 from dataclasses import dataclass
 
+import numpy as np
+
 from hil.params import check_fields, param, require
 from hil.rig.device import (
     Drift,
@@ -19,6 +21,8 @@ from hil.rig.device import (
     Stuck,
     clip,
 )
+
+NOISE_BLOCK = 4096  # noise drawn ahead at a time: one numpy call per 4 s of 1 kHz steps
 
 
 @dataclass(frozen=True)
@@ -100,13 +104,26 @@ class PressureSensor(RigDevice[[float, float], float]):
         return self._resolution_bar
 
     def _reset(self) -> None:
-        self._rng = random.Random(self.seed)
+        self._rng = np.random.default_rng(self.seed)
+        self._noise_bar = np.zeros(0)  # drawn ahead, NOISE_BLOCK at a time, used in turn (noise())
+        self._noise_at = 0
         self._filtered_bar: float | None = None
         self._alpha_dt_s = math.nan  # dt the cached alpha belongs to (the loop's dt is fixed, exp() once)
         self._alpha = 1.0
         self._analog_bar = math.nan  # this step's value ahead of the ADC, for the analog faults
         self._fault_rng: random.Random | None = None  # a Noise fault's own generator
         self._drift_s = 0.0  # time a Drift has been active
+
+    def noise(self, n: int) -> np.ndarray:
+        """The next n steps' noise [bar], in turn: step() by step() or n at a time (the compiled plant's
+        batch), the same sequence."""
+        at = self._noise_at
+        if at + n > self._noise_bar.shape[0]:
+            fresh = self._rng.standard_normal(max(NOISE_BLOCK, n)) * self.params.noise_std_bar
+            self._noise_bar = np.concatenate((self._noise_bar[at:], fresh))
+            at = 0
+        self._noise_at = at + n
+        return self._noise_bar[at : at + n]
 
     def _quantise(self, x_bar: float) -> float:
         p = self.params
@@ -128,7 +145,7 @@ class PressureSensor(RigDevice[[float, float], float]):
             self._filtered_bar += self._alpha * (true_pressure_bar - self._filtered_bar)
         x = self._filtered_bar
         if p.noise_std_bar > 0.0:
-            x += self._rng.gauss(0.0, p.noise_std_bar)
+            x += float(self.noise(1)[0])
         self._analog_bar = x
         return self._quantise(x)
 

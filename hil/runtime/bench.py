@@ -608,7 +608,7 @@ class _Compiled:
         self.st[cc.S_FILTERED] = math.nan
         self.st[cc.I_SINCE] = math.nan
         self.np = np
-        self._noise = np.zeros(max(1, core.steps_per_cycle))
+        self._no_noise = np.zeros(0)
         self._state_in: object = None  # the PlantState the vector holds (written back by the kernel)
         self._schedule: object = None
         self._sched = cc.NO_SCHEDULE
@@ -655,13 +655,13 @@ class _Compiled:
             self._pedals = core.pedals
             self._trace = self._trace_arrays(core.pedals)
         sensor = core.sensor
-        noise = self._noise
-        if len(noise) < n:
-            noise = self._noise = self.np.zeros(n)
-        std = sensor.params.noise_std_bar
-        if std > 0.0:  # the sensor's own generator, draw for draw as its step() would
-            gauss = sensor._rng.gauss
-            noise[:n] = [gauss(0.0, std) for _ in range(n)]
+        # the sensor's own noise, draw for draw as its step() would
+        if sensor.params.noise_std_bar > 0.0:
+            noise = sensor.noise(n)
+        else:
+            if self._no_noise.shape[0] < n:
+                self._no_noise = self.np.zeros(n)
+            noise = self._no_noise
         brake, accel, pressure = self._trace
         self.kernel(n, st, self.c, noise, self._sched, brake, accel, pressure)
 

@@ -372,7 +372,8 @@ def _edit(**changes):
     ("item", "fragment"),
     [
         (_edit(colour="red"), "unknown key 'colour'"),
-        (_edit(signal="soc"), "unknown signal 'soc' (known: accelerator,"),
+        (_edit(signal="soc"), "unknown signal 'soc' (did you mean soc_pct?)"),
+        (_edit(signal="nope"), "unknown signal 'nope' (known: accelerator, accumulator_bar,"),
         (_edit(signal=..., summary="soc"), "unknown summary key 'soc'"),
         (_edit(signal=...), "needs exactly one subject"),
         (_edit(summary="soc_end"), "needs exactly one subject"),

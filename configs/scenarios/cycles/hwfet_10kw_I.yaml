@@ -16,31 +16,39 @@ criteria:
     min: 16.34
     max: 16.67
   - name: tracking
-    description: "speed error RMS within 25 % of 0.479 km/h"
+    description: "speed error RMS within 25 % of 0.478 km/h"
     summary: speed_error_rms_kmh
     max: 0.598
   - name: braking_energy
-    description: "braking at the wheels 179.6 Wh, within 3 %"
+    description: "braking at the wheels 179.7 Wh, within 3 %"
     summary: braking_energy_wh
-    min: 174.2
-    max: 185
+    min: 174.3
+    max: 185.1
   - name: regen_energy
-    description: "regen into the battery 31.8 Wh, within 5 %"
+    description: "regen into the battery 31.5 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 30.2
-    max: 33.3
+    min: 29.9
+    max: 33.1
   - name: fuel
-    description: "fuel 693.2 g, within 3 %"
+    description: "fuel 693.3 g, within 3 %"
     summary: fuel_g
-    min: 672.4
-    max: 714
+    min: 672.5
+    max: 714.1
   - name: soc_end
-    description: "SOC 60 -> 60.46 %, within 0.5 points"
+    description: "SOC 60 -> 60.45 %, within 0.5 points"
     summary: soc_end
-    min: 59.96
-    max: 60.96
+    min: 59.95
+    max: 60.95
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm
     stat: max
     max: 25
+  - name: smooth_with_a_steady_pedal
+    description: "with a steady pedal above 2 km/h, jerk stays under 5 m/s^3 (docs/energy.md#jerk)"
+    signal: jerk_mps3
+    stat: absmax
+    when:
+      - {signal: speed_kmh, gt: 2.0}
+      - {signal: pedal_steady, ge: 1}
+    max: 5.0

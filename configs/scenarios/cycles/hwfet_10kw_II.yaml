@@ -16,29 +16,29 @@ criteria:
     min: 16.34
     max: 16.67
   - name: tracking
-    description: "speed error RMS within 25 % of 0.476 km/h"
+    description: "speed error RMS within 25 % of 0.477 km/h"
     summary: speed_error_rms_kmh
-    max: 0.595
+    max: 0.596
   - name: braking_energy
     description: "braking at the wheels 179.7 Wh, within 3 %"
     summary: braking_energy_wh
     min: 174.3
-    max: 185.1
+    max: 185
   - name: regen_energy
-    description: "regen into the battery 36.0 Wh, within 5 %"
+    description: "regen into the battery 34.4 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 34.2
-    max: 37.8
+    min: 32.6
+    max: 36.1
   - name: fuel
-    description: "fuel 692.7 g, within 3 %"
+    description: "fuel 692.9 g, within 3 %"
     summary: fuel_g
-    min: 671.9
-    max: 713.4
+    min: 672.1
+    max: 713.7
   - name: soc_end
-    description: "SOC 60 -> 60.52 %, within 0.5 points"
+    description: "SOC 60 -> 60.50 %, within 0.5 points"
     summary: soc_end
-    min: 60.02
-    max: 61.02
+    min: 60
+    max: 61
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm
@@ -48,3 +48,11 @@ criteria:
     description: "algorithm II never recovers less than algorithm I"
     summary: regen_energy_wh
     compare: {run: hwfet_10kw_I, relation: ge}
+  - name: smooth_with_a_steady_pedal
+    description: "with a steady pedal above 2 km/h, jerk stays under 5 m/s^3 (docs/energy.md#jerk)"
+    signal: jerk_mps3
+    stat: absmax
+    when:
+      - {signal: speed_kmh, gt: 2.0}
+      - {signal: pedal_steady, ge: 1}
+    max: 5.0

@@ -18,29 +18,37 @@ criteria:
   - name: tracking
     description: "speed error RMS within 25 % of 0.279 km/h"
     summary: speed_error_rms_kmh
-    max: 0.349
+    max: 0.348
   - name: braking_energy
     description: "braking at the wheels 182.1 Wh, within 3 %"
     summary: braking_energy_wh
-    min: 176.6
-    max: 187.5
+    min: 176.7
+    max: 187.6
   - name: regen_energy
-    description: "regen into the battery 50.3 Wh, within 5 %"
+    description: "regen into the battery 48.6 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 47.8
-    max: 52.8
+    min: 46.1
+    max: 51
   - name: fuel
-    description: "fuel 702.0 g, within 3 %"
+    description: "fuel 702.3 g, within 3 %"
     summary: fuel_g
-    min: 681
-    max: 723.1
+    min: 681.3
+    max: 723.4
   - name: soc_end
-    description: "SOC 60 -> 60.97 %, within 0.5 points"
+    description: "SOC 60 -> 60.93 %, within 0.5 points"
     summary: soc_end
-    min: 60.47
-    max: 61.47
+    min: 60.43
+    max: 61.43
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm
     stat: max
     max: 75
+  - name: smooth_with_a_steady_pedal
+    description: "with a steady pedal above 2 km/h, jerk stays under 5 m/s^3 (docs/energy.md#jerk)"
+    signal: jerk_mps3
+    stat: absmax
+    when:
+      - {signal: speed_kmh, gt: 2.0}
+      - {signal: pedal_steady, ge: 1}
+    max: 5.0

@@ -16,29 +16,29 @@ criteria:
     min: 16.34
     max: 16.67
   - name: tracking
-    description: "speed error RMS within 25 % of 0.290 km/h"
+    description: "speed error RMS within 25 % of 0.286 km/h"
     summary: speed_error_rms_kmh
-    max: 0.362
+    max: 0.357
   - name: braking_energy
-    description: "braking at the wheels 183.3 Wh, within 3 %"
+    description: "braking at the wheels 183.2 Wh, within 3 %"
     summary: braking_energy_wh
-    min: 177.8
-    max: 188.8
+    min: 177.7
+    max: 188.7
   - name: regen_energy
-    description: "regen into the battery 75.5 Wh, within 5 %"
+    description: "regen into the battery 62.8 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 71.7
-    max: 79.2
+    min: 59.6
+    max: 65.9
   - name: fuel
-    description: "fuel 699.6 g, within 3 %"
+    description: "fuel 701.1 g, within 3 %"
     summary: fuel_g
-    min: 678.6
-    max: 720.6
+    min: 680
+    max: 722.1
   - name: soc_end
-    description: "SOC 60 -> 61.57 %, within 0.5 points"
+    description: "SOC 60 -> 61.28 %, within 0.5 points"
     summary: soc_end
-    min: 61.07
-    max: 62.07
+    min: 60.78
+    max: 61.78
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm
@@ -48,3 +48,11 @@ criteria:
     description: "algorithm II never recovers less than algorithm I"
     summary: regen_energy_wh
     compare: {run: hwfet_30kw_I, relation: ge}
+  - name: smooth_with_a_steady_pedal
+    description: "with a steady pedal above 2 km/h, jerk stays under 5 m/s^3 (docs/energy.md#jerk)"
+    signal: jerk_mps3
+    stat: absmax
+    when:
+      - {signal: speed_kmh, gt: 2.0}
+      - {signal: pedal_steady, ge: 1}
+    max: 5.0

@@ -18,22 +18,22 @@ criteria:
   - name: tracking
     description: "speed error RMS within 25 % of 0.380 km/h"
     summary: speed_error_rms_kmh
-    max: 0.476
+    max: 0.475
   - name: braking_energy
-    description: "braking at the wheels 369.5 Wh, within 3 %"
+    description: "braking at the wheels 369.4 Wh, within 3 %"
     summary: braking_energy_wh
-    min: 358.4
-    max: 380.6
+    min: 358.3
+    max: 380.5
   - name: regen_energy
-    description: "regen into the battery 90.9 Wh, within 5 %"
+    description: "regen into the battery 90.8 Wh, within 5 %"
     summary: regen_energy_wh
     min: 86.3
     max: 95.4
   - name: fuel
-    description: "fuel 514.2 g, within 3 %"
+    description: "fuel 515.6 g, within 3 %"
     summary: fuel_g
-    min: 498.7
-    max: 529.6
+    min: 500.2
+    max: 531.1
   - name: soc_end
     description: "SOC 60 -> 57.05 %, within 0.5 points"
     summary: soc_end
@@ -44,3 +44,11 @@ criteria:
     signal: regen_torque_nm
     stat: max
     max: 25
+  - name: smooth_with_a_steady_pedal
+    description: "with a steady pedal above 2 km/h, jerk stays under 5 m/s^3 (docs/energy.md#jerk)"
+    signal: jerk_mps3
+    stat: absmax
+    when:
+      - {signal: speed_kmh, gt: 2.0}
+      - {signal: pedal_steady, ge: 1}
+    max: 5.0

@@ -16,29 +16,29 @@ criteria:
     min: 10.9
     max: 11.12
   - name: tracking
-    description: "speed error RMS within 25 % of 0.381 km/h"
+    description: "speed error RMS within 25 % of 0.380 km/h"
     summary: speed_error_rms_kmh
-    max: 0.476
+    max: 0.475
   - name: braking_energy
-    description: "braking at the wheels 370.2 Wh, within 3 %"
+    description: "braking at the wheels 370.0 Wh, within 3 %"
     summary: braking_energy_wh
-    min: 359.1
-    max: 381.3
+    min: 358.9
+    max: 381.1
   - name: regen_energy
-    description: "regen into the battery 106.9 Wh, within 5 %"
+    description: "regen into the battery 105.3 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 101.6
-    max: 112.3
+    min: 100
+    max: 110.6
   - name: fuel
-    description: "fuel 511.9 g, within 3 %"
+    description: "fuel 513.6 g, within 3 %"
     summary: fuel_g
-    min: 496.5
-    max: 527.2
+    min: 498.2
+    max: 529
   - name: soc_end
-    description: "SOC 60 -> 57.29 %, within 0.5 points"
+    description: "SOC 60 -> 57.28 %, within 0.5 points"
     summary: soc_end
-    min: 56.79
-    max: 57.79
+    min: 56.78
+    max: 57.78
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm
@@ -48,3 +48,11 @@ criteria:
     description: "algorithm II never recovers less than algorithm I"
     summary: regen_energy_wh
     compare: {run: nedc_10kw_I, relation: ge}
+  - name: smooth_with_a_steady_pedal
+    description: "with a steady pedal above 2 km/h, jerk stays under 5 m/s^3 (docs/energy.md#jerk)"
+    signal: jerk_mps3
+    stat: absmax
+    when:
+      - {signal: speed_kmh, gt: 2.0}
+      - {signal: pedal_steady, ge: 1}
+    max: 5.0

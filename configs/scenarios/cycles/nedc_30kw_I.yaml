@@ -16,24 +16,24 @@ criteria:
     min: 10.9
     max: 11.12
   - name: tracking
-    description: "speed error RMS within 25 % of 0.314 km/h"
+    description: "speed error RMS within 25 % of 0.311 km/h"
     summary: speed_error_rms_kmh
-    max: 0.392
+    max: 0.389
   - name: braking_energy
-    description: "braking at the wheels 368.6 Wh, within 3 %"
+    description: "braking at the wheels 368.4 Wh, within 3 %"
     summary: braking_energy_wh
-    min: 357.5
-    max: 379.6
+    min: 357.4
+    max: 379.5
   - name: regen_energy
-    description: "regen into the battery 106.5 Wh, within 5 %"
+    description: "regen into the battery 106.1 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 101.2
-    max: 111.9
+    min: 100.8
+    max: 111.4
   - name: fuel
-    description: "fuel 520.7 g, within 3 %"
+    description: "fuel 522.2 g, within 3 %"
     summary: fuel_g
-    min: 505.1
-    max: 536.3
+    min: 506.6
+    max: 537.9
   - name: soc_end
     description: "SOC 60 -> 57.33 %, within 0.5 points"
     summary: soc_end
@@ -44,3 +44,11 @@ criteria:
     signal: regen_torque_nm
     stat: max
     max: 75
+  - name: smooth_with_a_steady_pedal
+    description: "with a steady pedal above 2 km/h, jerk stays under 5 m/s^3 (docs/energy.md#jerk)"
+    signal: jerk_mps3
+    stat: absmax
+    when:
+      - {signal: speed_kmh, gt: 2.0}
+      - {signal: pedal_steady, ge: 1}
+    max: 5.0

@@ -16,29 +16,29 @@ criteria:
     min: 10.9
     max: 11.12
   - name: tracking
-    description: "speed error RMS within 25 % of 0.340 km/h"
+    description: "speed error RMS within 25 % of 0.328 km/h"
     summary: speed_error_rms_kmh
-    max: 0.425
+    max: 0.41
   - name: braking_energy
-    description: "braking at the wheels 369.8 Wh, within 3 %"
+    description: "braking at the wheels 369.1 Wh, within 3 %"
     summary: braking_energy_wh
-    min: 358.7
-    max: 380.9
+    min: 358
+    max: 380.1
   - name: regen_energy
-    description: "regen into the battery 178.4 Wh, within 5 %"
+    description: "regen into the battery 149.4 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 169.5
-    max: 187.3
+    min: 141.9
+    max: 156.9
   - name: fuel
-    description: "fuel 511.9 g, within 3 %"
+    description: "fuel 517.2 g, within 3 %"
     summary: fuel_g
-    min: 496.5
-    max: 527.3
+    min: 501.6
+    max: 532.7
   - name: soc_end
-    description: "SOC 60 -> 58.84 %, within 0.5 points"
+    description: "SOC 60 -> 58.39 %, within 0.5 points"
     summary: soc_end
-    min: 58.34
-    max: 59.34
+    min: 57.89
+    max: 58.89
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm
@@ -48,3 +48,11 @@ criteria:
     description: "algorithm II never recovers less than algorithm I"
     summary: regen_energy_wh
     compare: {run: nedc_30kw_I, relation: ge}
+  - name: smooth_with_a_steady_pedal
+    description: "with a steady pedal above 2 km/h, jerk stays under 5 m/s^3 (docs/energy.md#jerk)"
+    signal: jerk_mps3
+    stat: absmax
+    when:
+      - {signal: speed_kmh, gt: 2.0}
+      - {signal: pedal_steady, ge: 1}
+    max: 5.0

@@ -16,29 +16,29 @@ criteria:
     min: 11.87
     max: 12.11
   - name: tracking
-    description: "speed error RMS within 25 % of 0.481 km/h"
+    description: "speed error RMS within 25 % of 0.479 km/h"
     summary: speed_error_rms_kmh
-    max: 0.602
+    max: 0.598
   - name: braking_energy
-    description: "braking at the wheels 594.5 Wh, within 3 %"
+    description: "braking at the wheels 594.3 Wh, within 3 %"
     summary: braking_energy_wh
-    min: 576.7
-    max: 612.4
+    min: 576.5
+    max: 612.1
   - name: regen_energy
-    description: "regen into the battery 121.9 Wh, within 5 %"
+    description: "regen into the battery 118.0 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 115.8
-    max: 128
+    min: 112.1
+    max: 123.9
   - name: fuel
-    description: "fuel 548.6 g, within 3 %"
+    description: "fuel 550.5 g, within 3 %"
     summary: fuel_g
-    min: 532.2
-    max: 565.1
+    min: 533.9
+    max: 567
   - name: soc_end
-    description: "SOC 60 -> 60.06 %, within 0.5 points"
+    description: "SOC 60 -> 60.04 %, within 0.5 points"
     summary: soc_end
-    min: 59.56
-    max: 60.56
+    min: 59.54
+    max: 60.54
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm
@@ -48,3 +48,11 @@ criteria:
     description: "algorithm II never recovers less than algorithm I"
     summary: regen_energy_wh
     compare: {run: udds_10kw_I, relation: ge}
+  - name: smooth_with_a_steady_pedal
+    description: "with a steady pedal above 2 km/h, jerk stays under 5 m/s^3 (docs/energy.md#jerk)"
+    signal: jerk_mps3
+    stat: absmax
+    when:
+      - {signal: speed_kmh, gt: 2.0}
+      - {signal: pedal_steady, ge: 1}
+    max: 5.0

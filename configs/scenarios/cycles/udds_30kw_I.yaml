@@ -16,31 +16,39 @@ criteria:
     min: 11.87
     max: 12.11
   - name: tracking
-    description: "speed error RMS within 25 % of 0.419 km/h"
+    description: "speed error RMS within 25 % of 0.413 km/h"
     summary: speed_error_rms_kmh
-    max: 0.523
+    max: 0.516
   - name: braking_energy
-    description: "braking at the wheels 592.9 Wh, within 3 %"
+    description: "braking at the wheels 592.8 Wh, within 3 %"
     summary: braking_energy_wh
     min: 575.1
     max: 610.6
   - name: regen_energy
-    description: "regen into the battery 179.5 Wh, within 5 %"
+    description: "regen into the battery 171.7 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 170.5
-    max: 188.5
+    min: 163.1
+    max: 180.3
   - name: fuel
-    description: "fuel 544.8 g, within 3 %"
+    description: "fuel 547.3 g, within 3 %"
     summary: fuel_g
-    min: 528.4
-    max: 561.1
+    min: 530.9
+    max: 563.7
   - name: soc_end
-    description: "SOC 60 -> 60.15 %, within 0.5 points"
+    description: "SOC 60 -> 60.12 %, within 0.5 points"
     summary: soc_end
-    min: 59.65
-    max: 60.65
+    min: 59.62
+    max: 60.62
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm
     stat: max
     max: 75
+  - name: smooth_with_a_steady_pedal
+    description: "with a steady pedal above 2 km/h, jerk stays under 5 m/s^3 (docs/energy.md#jerk)"
+    signal: jerk_mps3
+    stat: absmax
+    when:
+      - {signal: speed_kmh, gt: 2.0}
+      - {signal: pedal_steady, ge: 1}
+    max: 5.0

@@ -16,29 +16,29 @@ criteria:
     min: 11.87
     max: 12.11
   - name: tracking
-    description: "speed error RMS within 25 % of 0.480 km/h"
+    description: "speed error RMS within 25 % of 0.463 km/h"
     summary: speed_error_rms_kmh
-    max: 0.6
+    max: 0.578
   - name: braking_energy
-    description: "braking at the wheels 594.8 Wh, within 3 %"
+    description: "braking at the wheels 594.0 Wh, within 3 %"
     summary: braking_energy_wh
-    min: 577
-    max: 612.7
+    min: 576.2
+    max: 611.8
   - name: regen_energy
-    description: "regen into the battery 271.8 Wh, within 5 %"
+    description: "regen into the battery 233.0 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 258.2
-    max: 285.4
+    min: 221.3
+    max: 244.6
   - name: fuel
-    description: "fuel 529.3 g, within 3 %"
+    description: "fuel 536.9 g, within 3 %"
     summary: fuel_g
-    min: 513.4
-    max: 545.1
+    min: 520.8
+    max: 553
   - name: soc_end
-    description: "SOC 60 -> 60.50 %, within 0.5 points"
+    description: "SOC 60 -> 60.36 %, within 0.5 points"
     summary: soc_end
-    min: 60
-    max: 61
+    min: 59.86
+    max: 60.86
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm
@@ -48,3 +48,11 @@ criteria:
     description: "algorithm II never recovers less than algorithm I"
     summary: regen_energy_wh
     compare: {run: udds_30kw_I, relation: ge}
+  - name: smooth_with_a_steady_pedal
+    description: "with a steady pedal above 2 km/h, jerk stays under 5 m/s^3 (docs/energy.md#jerk)"
+    signal: jerk_mps3
+    stat: absmax
+    when:
+      - {signal: speed_kmh, gt: 2.0}
+      - {signal: pedal_steady, ge: 1}
+    max: 5.0

@@ -16,31 +16,39 @@ criteria:
     min: 12.76
     max: 13.02
   - name: tracking
-    description: "speed error RMS within 25 % of 0.852 km/h"
+    description: "speed error RMS within 25 % of 0.851 km/h"
     summary: speed_error_rms_kmh
-    max: 1.065
+    max: 1.064
   - name: braking_energy
-    description: "braking at the wheels 595.4 Wh, within 3 %"
+    description: "braking at the wheels 595.7 Wh, within 3 %"
     summary: braking_energy_wh
-    min: 577.5
-    max: 613.2
+    min: 577.8
+    max: 613.6
   - name: regen_energy
-    description: "regen into the battery 88.9 Wh, within 5 %"
+    description: "regen into the battery 87.5 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 84.4
-    max: 93.3
+    min: 83.1
+    max: 91.9
   - name: fuel
-    description: "fuel 744.4 g, within 3 %"
+    description: "fuel 744.3 g, within 3 %"
     summary: fuel_g
-    min: 722.1
-    max: 766.8
+    min: 721.9
+    max: 766.6
   - name: soc_end
-    description: "SOC 60 -> 57.47 %, within 0.5 points"
+    description: "SOC 60 -> 57.17 %, within 0.5 points"
     summary: soc_end
-    min: 56.97
-    max: 57.97
+    min: 56.67
+    max: 57.67
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm
     stat: max
     max: 25
+  - name: smooth_with_a_steady_pedal
+    description: "with a steady pedal above 2 km/h, jerk stays under 5 m/s^3 (docs/energy.md#jerk)"
+    signal: jerk_mps3
+    stat: absmax
+    when:
+      - {signal: speed_kmh, gt: 2.0}
+      - {signal: pedal_steady, ge: 1}
+    max: 5.0

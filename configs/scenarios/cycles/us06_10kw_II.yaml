@@ -20,25 +20,25 @@ criteria:
     summary: speed_error_rms_kmh
     max: 1.061
   - name: braking_energy
-    description: "braking at the wheels 596.4 Wh, within 3 %"
+    description: "braking at the wheels 596.2 Wh, within 3 %"
     summary: braking_energy_wh
-    min: 578.5
-    max: 614.3
+    min: 578.3
+    max: 614.1
   - name: regen_energy
-    description: "regen into the battery 95.6 Wh, within 5 %"
+    description: "regen into the battery 92.1 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 90.8
-    max: 100.3
+    min: 87.5
+    max: 96.7
   - name: fuel
     description: "fuel 743.7 g, within 3 %"
     summary: fuel_g
     min: 721.4
     max: 766
   - name: soc_end
-    description: "SOC 60 -> 57.55 %, within 0.5 points"
+    description: "SOC 60 -> 57.23 %, within 0.5 points"
     summary: soc_end
-    min: 57.05
-    max: 58.05
+    min: 56.73
+    max: 57.73
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm
@@ -48,3 +48,11 @@ criteria:
     description: "algorithm II never recovers less than algorithm I"
     summary: regen_energy_wh
     compare: {run: us06_10kw_I, relation: ge}
+  - name: smooth_with_a_steady_pedal
+    description: "with a steady pedal above 2 km/h, jerk stays under 5 m/s^3 (docs/energy.md#jerk)"
+    signal: jerk_mps3
+    stat: absmax
+    when:
+      - {signal: speed_kmh, gt: 2.0}
+      - {signal: pedal_steady, ge: 1}
+    max: 5.0

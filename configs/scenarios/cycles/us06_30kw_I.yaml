@@ -16,31 +16,39 @@ criteria:
     min: 12.76
     max: 13.02
   - name: tracking
-    description: "speed error RMS within 25 % of 0.743 km/h"
+    description: "speed error RMS within 25 % of 0.707 km/h"
     summary: speed_error_rms_kmh
-    max: 0.928
+    max: 0.884
   - name: braking_energy
-    description: "braking at the wheels 603.1 Wh, within 3 %"
+    description: "braking at the wheels 604.0 Wh, within 3 %"
     summary: braking_energy_wh
-    min: 585
-    max: 621.2
+    min: 585.8
+    max: 622.1
   - name: regen_energy
-    description: "regen into the battery 177.4 Wh, within 5 %"
+    description: "regen into the battery 169.6 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 168.5
-    max: 186.3
+    min: 161.1
+    max: 178.1
   - name: fuel
-    description: "fuel 725.0 g, within 3 %"
+    description: "fuel 725.3 g, within 3 %"
     summary: fuel_g
-    min: 703.2
-    max: 746.7
+    min: 703.5
+    max: 747.1
   - name: soc_end
-    description: "SOC 60 -> 57.54 %, within 0.5 points"
+    description: "SOC 60 -> 56.93 %, within 0.5 points"
     summary: soc_end
-    min: 57.04
-    max: 58.04
+    min: 56.43
+    max: 57.43
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm
     stat: max
     max: 75
+  - name: smooth_with_a_steady_pedal
+    description: "with a steady pedal above 2 km/h, jerk stays under 5 m/s^3 (docs/energy.md#jerk)"
+    signal: jerk_mps3
+    stat: absmax
+    when:
+      - {signal: speed_kmh, gt: 2.0}
+      - {signal: pedal_steady, ge: 1}
+    max: 5.0

@@ -16,29 +16,29 @@ criteria:
     min: 12.76
     max: 13.02
   - name: tracking
-    description: "speed error RMS within 25 % of 0.735 km/h"
+    description: "speed error RMS within 25 % of 0.705 km/h"
     summary: speed_error_rms_kmh
-    max: 0.919
+    max: 0.881
   - name: braking_energy
-    description: "braking at the wheels 608.3 Wh, within 3 %"
+    description: "braking at the wheels 606.0 Wh, within 3 %"
     summary: braking_energy_wh
-    min: 590
-    max: 626.5
+    min: 587.8
+    max: 624.2
   - name: regen_energy
-    description: "regen into the battery 230.5 Wh, within 5 %"
+    description: "regen into the battery 196.5 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 219
-    max: 242.1
+    min: 186.6
+    max: 206.3
   - name: fuel
-    description: "fuel 719.3 g, within 3 %"
+    description: "fuel 722.5 g, within 3 %"
     summary: fuel_g
-    min: 697.7
-    max: 740.9
+    min: 700.8
+    max: 744.2
   - name: soc_end
-    description: "SOC 60 -> 58.37 %, within 0.5 points"
+    description: "SOC 60 -> 57.44 %, within 0.5 points"
     summary: soc_end
-    min: 57.87
-    max: 58.87
+    min: 56.94
+    max: 57.94
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm
@@ -48,3 +48,11 @@ criteria:
     description: "algorithm II never recovers less than algorithm I"
     summary: regen_energy_wh
     compare: {run: us06_30kw_I, relation: ge}
+  - name: smooth_with_a_steady_pedal
+    description: "with a steady pedal above 2 km/h, jerk stays under 5 m/s^3 (docs/energy.md#jerk)"
+    signal: jerk_mps3
+    stat: absmax
+    when:
+      - {signal: speed_kmh, gt: 2.0}
+      - {signal: pedal_steady, ge: 1}
+    max: 5.0

@@ -16,24 +16,24 @@ criteria:
     min: 23.03
     max: 23.5
   - name: tracking
-    description: "speed error RMS within 25 % of 0.507 km/h"
+    description: "speed error RMS within 25 % of 0.506 km/h"
     summary: speed_error_rms_kmh
     max: 0.633
   - name: braking_energy
-    description: "braking at the wheels 850.0 Wh, within 3 %"
+    description: "braking at the wheels 850.2 Wh, within 3 %"
     summary: braking_energy_wh
-    min: 824.5
-    max: 875.5
+    min: 824.7
+    max: 875.7
   - name: regen_energy
-    description: "regen into the battery 166.9 Wh, within 5 %"
+    description: "regen into the battery 166.0 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 158.6
-    max: 175.3
+    min: 157.7
+    max: 174.3
   - name: fuel
-    description: "fuel 1115.5 g, within 3 %"
+    description: "fuel 1117.1 g, within 3 %"
     summary: fuel_g
-    min: 1082.1
-    max: 1149
+    min: 1083.6
+    max: 1150.6
   - name: soc_end
     description: "SOC 60 -> 52.69 %, within 0.5 points"
     summary: soc_end
@@ -44,3 +44,11 @@ criteria:
     signal: regen_torque_nm
     stat: max
     max: 25
+  - name: smooth_with_a_steady_pedal
+    description: "with a steady pedal above 2 km/h, jerk stays under 5 m/s^3 (docs/energy.md#jerk)"
+    signal: jerk_mps3
+    stat: absmax
+    when:
+      - {signal: speed_kmh, gt: 2.0}
+      - {signal: pedal_steady, ge: 1}
+    max: 5.0

@@ -16,29 +16,29 @@ criteria:
     min: 23.03
     max: 23.5
   - name: tracking
-    description: "speed error RMS within 25 % of 0.504 km/h"
+    description: "speed error RMS within 25 % of 0.505 km/h"
     summary: speed_error_rms_kmh
-    max: 0.63
+    max: 0.631
   - name: braking_energy
     description: "braking at the wheels 851.0 Wh, within 3 %"
     summary: braking_energy_wh
     min: 825.5
     max: 876.5
   - name: regen_energy
-    description: "regen into the battery 195.8 Wh, within 5 %"
+    description: "regen into the battery 188.2 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 186
-    max: 205.6
+    min: 178.8
+    max: 197.6
   - name: fuel
-    description: "fuel 1112.4 g, within 3 %"
+    description: "fuel 1114.6 g, within 3 %"
     summary: fuel_g
-    min: 1079.1
-    max: 1145.8
+    min: 1081.2
+    max: 1148
   - name: soc_end
-    description: "SOC 60 -> 53.24 %, within 0.5 points"
+    description: "SOC 60 -> 53.13 %, within 0.5 points"
     summary: soc_end
-    min: 52.74
-    max: 53.74
+    min: 52.63
+    max: 53.63
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm
@@ -48,3 +48,11 @@ criteria:
     description: "algorithm II never recovers less than algorithm I"
     summary: regen_energy_wh
     compare: {run: wltc3b_10kw_I, relation: ge}
+  - name: smooth_with_a_steady_pedal
+    description: "with a steady pedal above 2 km/h, jerk stays under 5 m/s^3 (docs/energy.md#jerk)"
+    signal: jerk_mps3
+    stat: absmax
+    when:
+      - {signal: speed_kmh, gt: 2.0}
+      - {signal: pedal_steady, ge: 1}
+    max: 5.0

@@ -16,24 +16,24 @@ criteria:
     min: 23.03
     max: 23.5
   - name: tracking
-    description: "speed error RMS within 25 % of 0.353 km/h"
+    description: "speed error RMS within 25 % of 0.352 km/h"
     summary: speed_error_rms_kmh
     max: 0.441
   - name: braking_energy
-    description: "braking at the wheels 847.7 Wh, within 3 %"
+    description: "braking at the wheels 848.0 Wh, within 3 %"
     summary: braking_energy_wh
-    min: 822.3
-    max: 873.2
+    min: 822.5
+    max: 873.4
   - name: regen_energy
-    description: "regen into the battery 249.3 Wh, within 5 %"
+    description: "regen into the battery 243.8 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 236.9
-    max: 261.8
+    min: 231.6
+    max: 256
   - name: fuel
-    description: "fuel 1106.5 g, within 3 %"
+    description: "fuel 1108.9 g, within 3 %"
     summary: fuel_g
-    min: 1073.3
-    max: 1139.7
+    min: 1075.6
+    max: 1142.1
   - name: soc_end
     description: "SOC 60 -> 51.58 %, within 0.5 points"
     summary: soc_end
@@ -44,3 +44,11 @@ criteria:
     signal: regen_torque_nm
     stat: max
     max: 75
+  - name: smooth_with_a_steady_pedal
+    description: "with a steady pedal above 2 km/h, jerk stays under 5 m/s^3 (docs/energy.md#jerk)"
+    signal: jerk_mps3
+    stat: absmax
+    when:
+      - {signal: speed_kmh, gt: 2.0}
+      - {signal: pedal_steady, ge: 1}
+    max: 5.0

@@ -16,29 +16,29 @@ criteria:
     min: 23.03
     max: 23.5
   - name: tracking
-    description: "speed error RMS within 25 % of 0.406 km/h"
+    description: "speed error RMS within 25 % of 0.391 km/h"
     summary: speed_error_rms_kmh
-    max: 0.507
+    max: 0.488
   - name: braking_energy
-    description: "braking at the wheels 849.6 Wh, within 3 %"
+    description: "braking at the wheels 848.9 Wh, within 3 %"
     summary: braking_energy_wh
-    min: 824.1
-    max: 875
+    min: 823.4
+    max: 874.3
   - name: regen_energy
-    description: "regen into the battery 388.4 Wh, within 5 %"
+    description: "regen into the battery 328.8 Wh, within 5 %"
     summary: regen_energy_wh
-    min: 369
-    max: 407.8
+    min: 312.4
+    max: 345.2
   - name: fuel
-    description: "fuel 1087.6 g, within 3 %"
+    description: "fuel 1096.9 g, within 3 %"
     summary: fuel_g
-    min: 1055
-    max: 1120.3
+    min: 1064
+    max: 1129.8
   - name: soc_end
-    description: "SOC 60 -> 53.26 %, within 0.5 points"
+    description: "SOC 60 -> 52.61 %, within 0.5 points"
     summary: soc_end
-    min: 52.76
-    max: 53.76
+    min: 52.11
+    max: 53.11
   - name: regen_at_most_half_max
     description: "never above half the motor's maximum torque (Fig. 4)"
     signal: regen_torque_nm
@@ -48,3 +48,11 @@ criteria:
     description: "algorithm II never recovers less than algorithm I"
     summary: regen_energy_wh
     compare: {run: wltc3b_30kw_I, relation: ge}
+  - name: smooth_with_a_steady_pedal
+    description: "with a steady pedal above 2 km/h, jerk stays under 5 m/s^3 (docs/energy.md#jerk)"
+    signal: jerk_mps3
+    stat: absmax
+    when:
+      - {signal: speed_kmh, gt: 2.0}
+      - {signal: pedal_steady, ge: 1}
+    max: 5.0

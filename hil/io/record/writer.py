@@ -18,6 +18,7 @@ import numpy as np
 import yaml
 
 from hil.errors import HilError
+from hil.io.record.canlog import CanLog
 
 log = logging.getLogger("hil.record")
 
@@ -29,7 +30,11 @@ LEDGER_CSV = "ledger.csv"  # the energy ledger, one row per stop (hil/io/record/
 LEDGER_STOPS = "ledger_stops"  # the summary's key for those rows: written to LEDGER_CSV, not to summary.json
 CAN_LOG = {"blf": "can.blf", "log": "can.log"}
 BATCH = 64  # items handed to the writer at a time: a list append per item instead of a locked queue put
+# a lockstep run's batches (wait=True): no deadline to keep, so fewer hand-overs, each a wake-up of the
+# writer thread and a turn of the GIL
+BATCH_WAITING = 1024
 _STOP = object()
+_ROWS, _FRAMES = 0, 1  # what a batch holds
 
 
 class RecordError(HilError, RuntimeError):
@@ -40,9 +45,10 @@ class RunRecorder:
     """Writes <out>.partial/ while the run goes, renamed to <out>/ by finish(); a crashed run leaves
     only the .partial directory, never a record that looks complete.
 
-    row() and can() hand items to the writer in batches of BATCH. In realtime (`wait` False) they never
-    block: when its queue is full the batch is dropped and its items counted. A lockstep run (`wait`
-    True) has no clock to keep: it waits for the writer instead, and loses nothing however fast it runs.
+    row() and can() hand items to the writer in batches of BATCH (BATCH_WAITING with `wait`). In realtime
+    (`wait` False) they never block: when its queue is full the batch is dropped and its items counted. A
+    lockstep run (`wait` True) has no clock to keep: it waits for the writer instead, and loses nothing
+    however fast it runs.
     """
 
     def __init__(
@@ -60,15 +66,17 @@ class RunRecorder:
         self.columns = tuple(columns)
         self.dropped = 0
         self._wait = wait
+        self._batch = BATCH_WAITING if wait else BATCH
         self.rows = 0
         self.frames = 0
-        self._queue: queue.Queue = queue.Queue(maxsize=max(1, queue_size // BATCH))
-        self._pending: list[Any] = []
+        self._queue: queue.Queue = queue.Queue(maxsize=max(1, queue_size // self._batch))
+        self._rows: list[tuple[float, ...]] = []
+        self._frames: list[can.Message] = []
         self._closed = False
         self._csv = open(self.partial / SIGNALS_CSV, "w", encoding="utf-8", newline="")
         self._csv.write(",".join(self.columns) + "\n")
         self._can_name = CAN_LOG[can_log]
-        self._can = can.Logger(str(self.partial / self._can_name))
+        self._can = CanLog(self.partial / self._can_name)
         self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._write, name="hil-record", daemon=True)
         self._thread.start()
@@ -103,24 +111,27 @@ class RunRecorder:
     # -- the loop's side: never blocks in realtime ---------------------------------------------------
 
     def row(self, values: tuple[float, ...]) -> None:
-        self._pending.append(values)
-        if len(self._pending) >= BATCH:
-            self._hand_over()
+        rows = self._rows
+        rows.append(values)
+        if len(rows) >= self._batch:
+            self._rows = []
+            self._hand_over((_ROWS, rows))
 
     def can(self, msg: can.Message) -> None:
-        self._pending.append(msg)
-        if len(self._pending) >= BATCH:
-            self._hand_over()
+        frames = self._frames
+        frames.append(msg)
+        if len(frames) >= self._batch:
+            self._frames = []
+            self._hand_over((_FRAMES, frames))
 
-    def _hand_over(self) -> None:
-        batch, self._pending = self._pending, []
+    def _hand_over(self, batch: tuple[int, list[Any]]) -> None:
         if self._wait:  # the writer drains the queue even after an error (_write), so this cannot hang
             self._queue.put(batch)
             return
         try:
             self._queue.put_nowait(batch)
         except queue.Full:
-            self.dropped += len(batch)
+            self.dropped += len(batch[1])
 
     # -- the writer thread -----------------------------------------------------------------------------
 
@@ -131,27 +142,29 @@ class RunRecorder:
                 batch = get()
                 if batch is _STOP:
                     return
-                for item in batch:
-                    if isinstance(item, can.Message):
-                        self._can.on_message_received(item)
-                        self.frames += 1
-                    else:
-                        # repr of a float round-trips exactly: two identical runs give identical files
-                        self._csv.write(",".join(map(repr, item)) + "\n")
-                        self.rows += 1
+                kind, items = batch
+                if kind == _FRAMES:
+                    self._can.write(items)
+                    self.frames += len(items)
+                else:
+                    # repr of a float round-trips exactly: two identical runs give identical files; a tuple's
+                    # repr is its floats' reprs, made in one call (a 1-tuple's ends in a comma)
+                    self._csv.write("".join([repr(row)[1:-1].replace(", ", ",").rstrip(",") + "\n" for row in items]))
+                    self.rows += len(items)
         except BaseException as e:  # the loop must not die of a full disk; finish() reports it
             self._error = e
             log.error("record writer stopped: %s", e)
             while (batch := get()) is not _STOP:  # keep draining so the loop's puts never fill up and block
-                self.dropped += len(batch)
+                self.dropped += len(batch[1])
 
     def _close(self) -> None:
         """Hand over what is pending (blocking: the run is over), stop the writer, close the files; a
         failure to write what the files still buffer (a full disk) is the record's error, once."""
         self._closed = True
-        if self._pending:
-            self._queue.put(self._pending)
-            self._pending = []
+        for batch in ((_ROWS, self._rows), (_FRAMES, self._frames)):
+            if batch[1]:
+                self._queue.put(batch)
+        self._rows, self._frames = [], []
         self._queue.put(_STOP)
         self._thread.join()
         for close in (self._csv.close, self._can.stop):
