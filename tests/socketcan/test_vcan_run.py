@@ -55,7 +55,9 @@ def test_paper_10kw_scenario_with_its_criteria_over_vcan0(tmp_path):
     r, s, out = run(tmp_path, None, "lockstep")
     assert r.returncode == 0, r.stdout + r.stderr
     assert s["interface"] == "socketcan" and s["channel"] == "vcan0" and s["verdict"] == "pass"
-    assert s["criteria_verdict"] == "pass" and len(s["criteria"]) == 9
+    # every one of the scenario's criteria was evaluated, and passed
+    scenario = yaml.safe_load((ROOT / "configs/scenarios/paper_10kw.yaml").read_text(encoding="utf-8"))
+    assert s["criteria_verdict"] == "pass" and len(s["criteria"]) == len(scenario["criteria"]) >= 9
     assert s["regen_energy_wh"] > 0 and s["bcu_timeouts"] == 0 and s["dropped_records"] == 0
     assert s["can_rx"] >= 9350  # one BCU answer per 10 ms cycle
 
