@@ -14,7 +14,7 @@ from hil.faults import Fault
 from hil.io.can.port import CanPort
 from hil.io.can.signals import SendSchedule
 from hil.io.record import schema
-from hil.io.record.ledger import Ledger, LedgerSpec
+from hil.ledger import Ledger, LedgerSpec
 from hil.plant import driver, wheel_brakes
 from hil.plant.driving_schedule import Schedule
 from hil.plant.plant import Plant, PlantInputs, PlantState, heun

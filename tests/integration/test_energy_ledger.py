@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from hil.criteria import jerk_mps3
-from hil.io.record.ledger import CAUSES, IN, OUT
 from hil.io.record.writer import read_signal_arrays
+from hil.ledger import CAUSES, IN, OUT
 
 ROOT = Path(__file__).resolve().parents[2]
 EMBEDDED = ROOT / "configs" / "bench" / "embedded.yaml"

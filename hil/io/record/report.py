@@ -16,8 +16,8 @@ import numpy as np
 import yaml
 
 from hil.errors import PATH_CHARS, HilError, excerpt, is_file, one_line
-from hil.io.record.ledger import CAUSES, OUT
 from hil.io.record.writer import CONFIG_YAML, LEDGER_CSV, SIGNALS_CSV, SUMMARY_JSON, read_signal_arrays
+from hil.ledger import CAUSES, OUT
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes

@@ -26,7 +26,7 @@ SIGNALS_CSV = "signals.csv"
 SUMMARY_JSON = "summary.json"
 CONFIG_YAML = "config.yaml"
 TIMING_JSON = "timing.json"
-LEDGER_CSV = "ledger.csv"  # the energy ledger, one row per stop (hil/io/record/ledger.py)
+LEDGER_CSV = "ledger.csv"  # the energy ledger, one row per stop (hil/ledger.py)
 LEDGER_STOPS = "ledger_stops"  # the summary's key for those rows: written to LEDGER_CSV, not to summary.json
 CAN_LOG = {"blf": "can.blf", "log": "can.log"}
 BATCH = 64  # items handed to the writer at a time: a list append per item instead of a locked queue put
@@ -246,8 +246,8 @@ def read_signals(path: str | os.PathLike[str]) -> dict[str, list[float]]:
 
 
 def write_ledger(path: str | os.PathLike[str], stops: Sequence[dict[str, float]]) -> None:
-    """The stops' ledger rows as CSV (hil.io.record.ledger's columns; a header only for a run without stops)."""
-    from hil.io.record.ledger import stop_columns
+    """The stops' ledger rows as CSV (hil.ledger's columns; a header only for a run without stops)."""
+    from hil.ledger import stop_columns
 
     columns = stop_columns()
     with open(path, "w", encoding="utf-8", newline="") as f:
