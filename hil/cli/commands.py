@@ -259,19 +259,24 @@ class Progress:
             desc=run.scenario.name if run.scenario else "run",
             bar_format="{desc}: {percentage:3.0f}%|{bar}| {n}/{total} s simulated [{elapsed}<{remaining}{postfix}]",
         )
-        begun = None
+        # the factor is counted from the first step seen (the start-up is no simulated time), or, for a run
+        # done before the first update, from here
+        since = (time.perf_counter(), 0)
+        begun = False
+
+        def show(k: int) -> None:
+            wall = time.perf_counter() - since[0]
+            if wall > 0 and k > since[1]:
+                bar.set_postfix_str(f"{(k - since[1]) * dt / wall:.1f}x real time", refresh=False)
+            bar.update(min(int(k * dt), total) - bar.n)
+
         try:
             while not self._done.wait(self.PROGRESS_S):
                 k = run.core.k
-                if k and begun is None:
-                    begun = (time.perf_counter(), k)  # from the first step: the start-up is no simulated time
-                sim = min(int(k * dt), total)
-                if begun is not None:
-                    wall = time.perf_counter() - begun[0]
-                    if wall > 0:
-                        bar.set_postfix_str(f"{(k - begun[1]) * dt / wall:.1f}x real time", refresh=False)
-                bar.update(sim - bar.n)
-            bar.update(min(int(run.core.k * dt), total) - bar.n)
+                if k and not begun:
+                    since, begun = (time.perf_counter(), k), True
+                show(k)
+            show(run.core.k)
         finally:
             bar.close()
 

@@ -106,6 +106,9 @@ class Transport:
         return self._config
 
     def prefix(self) -> list[str]:
+        """Prepend to a bench's command line: the namespace, made first if this is the first run (a run
+        before it would have been in the host's network, on a group and port another session may use)."""
+        self.config()
         return netns.exec_prefix(self.netns) if self.netns else []
 
     def _write_config(self) -> Path:

@@ -670,9 +670,10 @@ def test_run_shows_progress_on_a_terminal_and_nothing_in_a_pipe(short, tmp_path)
 
 
 def test_replay_shows_progress_on_a_terminal(tmp_path):
+    # 2 s of trace run in a few tens of ms, before the bar's first update: the factor comes with its last one
     trace = ROOT / "configs" / "scenarios" / "traces" / "paper_30kw_pedals.csv"
     code, shown = _on_a_terminal(
-        ["replay", str(trace), "--config", str(EMBEDDED), "--end", "20", "--out", str(tmp_path / "replay")]
+        ["replay", str(trace), "--config", str(EMBEDDED), "--end", "2", "--out", str(tmp_path / "replay")]
     )
     assert code in (0, 1), shown  # the trace's own driver against the 10 kW car: its verdict is not the point
-    assert "s simulated" in shown and "real time" in shown, shown
+    assert "2/2 s simulated" in shown and "x real time" in shown, shown

@@ -282,3 +282,21 @@ def test_without_namespaces_it_falls_back_with_a_warning_and_ci_makes_that_an_er
     result = pytester.runpytest_subprocess(*PLUGIN)
     result.assert_outcomes(errors=1)
     result.stdout.fnmatch_lines(["*CI=true needs the cross-process bus*simulated: no root here*"])
+
+
+@pytest.mark.skipif(netns.unavailable_reason() is not None, reason="needs network namespaces (root, iproute2)")
+def test_a_collected_scenarios_first_run_is_inside_the_namespace(tmp_path: Path) -> None:
+    """A collected YAML scenario's run is the session's first use of its transport: the command line's
+    prefix must already name the namespace, or that run would go out on the host's network, where another
+    session's bench on the same port (IP_MULTICAST_ALL) hears it and answers it."""
+    from hil.testing.bench import Options, Transport
+
+    transport = Transport(Options(), "gw97", lambda: tmp_path)
+    try:
+        prefix = transport.prefix()  # before anything else asked for the config
+        assert prefix == netns.exec_prefix(transport.netns_name)
+        assert transport.netns_name in _plugin_namespaces()
+        assert transport.prefix() == prefix and transport.config().exists()  # made once
+    finally:
+        transport.close()
+    assert transport.netns_name not in _plugin_namespaces()
