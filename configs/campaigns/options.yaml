@@ -23,4 +23,5 @@ overrides:
       regen.engine_drag_per_krpm_nm: 0.0
       regen.engine_drag_per_krpm2_nm: 0.0
       regen.engine_drag_above_rpm: 800.0
+      regen.engine_drag_fade_rpm: 0.0
   regen.front_axle_form: [paper, driveline]

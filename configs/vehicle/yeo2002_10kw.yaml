@@ -139,6 +139,7 @@ regen:
   engine_drag_per_krpm_nm: 1.528
   engine_drag_per_krpm2_nm: 0.382
   engine_drag_above_rpm: 880.0            # none below: the plant refuels below 840 r/min
+  engine_drag_fade_rpm: 100.0             # the full estimate from 980 r/min: the front takes the drag back over a band
 
 driver:
   kp_per_mps: 0.6

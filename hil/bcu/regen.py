@@ -153,6 +153,16 @@ class RegenParams:
         default=880.0,
         optional=True,
     )
+    engine_drag_fade_rpm: float = param(
+        "the estimate rises from 0 at engine_drag_above_rpm to its full value this much faster (0: a step)",
+        ge=0,
+        within=(0, 2000),
+        unit="r/min",
+        why="0: a step, the front's whole drag share in one cycle (6.5 m/s^3 of jerk in the paper's hard stop); "
+        "a few hundred r/min spread it over a few tenths of a second of a stop",
+        default=100.0,
+        optional=True,
+    )
     eq3_form: str = param(
         "split: eq. (3) with T_R shared by the two front calipers, dP = T_R / (2 A mu 2r); literal: the paper's "
         "print with T_R on one caliper, dP = T_R / (A mu 2r), which lowers the front by twice the regen",
@@ -276,12 +286,16 @@ def rise_step_nm(p: RegenParams, period_s: float) -> float:
 
 def engine_drag_nm(p: RegenParams, speed_rad_s: float) -> float:
     """The BCU's estimate of the engine's drag on the shaft, accelerator released, at its speed:
-    c0 + c1 n + c2 n^2 (n in 1000 r/min) above engine_drag_above_rpm, 0 below."""
+    c0 + c1 n + c2 n^2 (n in 1000 r/min) above engine_drag_above_rpm + engine_drag_fade_rpm, 0 at and below
+    engine_drag_above_rpm, in proportion between (the front takes the drag's share back over a band, not
+    in one cycle)."""
     rpm = speed_rad_s * (30.0 / math.pi)
-    if rpm <= p.engine_drag_above_rpm:
+    over = rpm - p.engine_drag_above_rpm
+    if over <= 0.0:
         return 0.0
     n = rpm * 1e-3
-    return p.engine_drag_nm + n * (p.engine_drag_per_krpm_nm + n * p.engine_drag_per_krpm2_nm)
+    full = p.engine_drag_nm + n * (p.engine_drag_per_krpm_nm + n * p.engine_drag_per_krpm2_nm)
+    return full if over >= p.engine_drag_fade_rpm else full * over / p.engine_drag_fade_rpm
 
 
 def command(

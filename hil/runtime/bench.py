@@ -253,6 +253,7 @@ class BenchCore:
         self._wheel_per_motor_nm = p.vehicle.final_drive_ratio / (
             p.vehicle.cvt_efficiency * p.vehicle.final_drive_efficiency
         )
+        self._aux_loss_nm = p.engine.aux_loss_nm
         self._conventional_front_bar = 0.0
         self.integrity = Integrity(2 * self.can_period_s + VALVE_SETTLING_LAGS * p.reducing_valve.lag_s)
         self.plausibility = Plausibility(
@@ -401,7 +402,14 @@ class BenchCore:
         ref0 = self._conventional_front_bar
         ref = self._conventional_front_bar = ref0 + (s.master_cylinder_bar - ref0) * self._alpha_front
         demand = 0.5 * (ref0 + ref) * self._front_nm_per_bar + s.rear_brake_torque_nm
-        got = s.front_brake_torque_nm + s.rear_brake_torque_nm + s.regen_torque_nm * s.ratio * self._wheel_per_motor_nm
+        # the engine's drag in fuel cut brakes the car through the shaft as regen does (the ledger's "engine drag")
+        te = s.engine_torque_nm
+        drag = self._aux_loss_nm - te if s.clutch_locked and te <= 0.0 else 0.0
+        got = (
+            s.front_brake_torque_nm
+            + s.rear_brake_torque_nm
+            + (s.regen_torque_nm + drag) * s.ratio * self._wheel_per_motor_nm
+        )
         self.braking_demand_nm, self.braking_deficit_nm = demand, demand - got
         braking = ref > self.integrity.braking_bar and s.speed_mps > self.integrity.moving_mps
         self.integrity.step(t, self.dt, braking, demand, demand - got)

@@ -947,7 +947,9 @@ def steps(n, st, c, noise, sched, brake_trace, accel_trace, pressure_trace):
         ref = ref0 + (p_true - ref0) * c[ALPHA_FRONT]
         st[B_CONV_FRONT] = ref
         demand = 0.5 * (ref0 + ref) * c[FRONT_NM_PER_BAR] + st[33]
-        got = st[32] + st[33] + st[21] * st[3] * c[WHEEL_PER_MOTOR]
+        te = st[19]
+        drag = c[AUX_LOSS_NM] - te if st[38] != 0.0 and te <= 0.0 else 0.0
+        got = st[32] + st[33] + (st[21] + drag) * st[3] * c[WHEEL_PER_MOTOR]
         deficit = demand - got
         st[B_DEMAND] = demand
         st[B_DEFICIT] = deficit

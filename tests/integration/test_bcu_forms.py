@@ -21,7 +21,6 @@ K = 36.48
 N = 5.763
 ETA = 0.90 * 0.97
 AUX_NM = 1.0
-ROW_S = 0.010
 STOPS = ((30.0, 53.0), (81.0, 87.5))  # the paper schedule's gentle and hard stop
 RISE_PER_ROW_NM = 1.0 + 0.05  # regen_rise_nm_s 100 N m/s over a 10 ms cycle, plus the DBC's 0.05 N m step
 
@@ -109,23 +108,6 @@ def stop_excess(s: dict[str, np.ndarray]) -> list[float]:
     return out
 
 
-def deficit_episodes_s(s: dict[str, np.ndarray]) -> list[float]:
-    """The bench's braking-integrity rule on the record, with the engine's drag counted as braking the
-    car got: the lengths of the stretches with more than 5 % of the demand missing while braking."""
-    _, _, drag = front_axle(s)
-    demand = s["braking_demand_nm"]
-    short = (s["braking_deficit_nm"] - drag > 0.05 * demand) & (s["master_cylinder_bar"] > 1.0)
-    short &= s["speed_kmh"] > 0.3 * 3.6
-    lengths, n = [], 0
-    for x in short:
-        if x:
-            n += 1
-        elif n:
-            lengths.append(n * ROW_S)
-            n = 0
-    return lengths + ([n * ROW_S] if n else [])
-
-
 def test_driveline_form_brakes_the_front_axle_as_asked_within_3_pct(bench, tmp_path):
     paper = bench.run("paper_10kw")
     driveline = bench.run(
@@ -140,7 +122,10 @@ def test_driveline_form_brakes_the_front_axle_as_asked_within_3_pct(bench, tmp_p
     # front request, the sensor's noise in it and the one-cycle-old ratio and speed)
     excess = stop_excess(driveline.signals)
     assert max(abs(e) for e in excess) < 0.03, excess
-    # and the car got the braking asked for: with the drag counted, no deficit above 5 % outlasts the
-    # 80 ms the BCU and the valve may take (two CAN cycles and three valve lags; docs/model.md)
-    assert max(deficit_episodes_s(driveline.signals), default=0.0) < 0.08
+    # and the car got the braking asked for: the bench's integrity check counts the drag as braking the car
+    # got, and no deficit above 5 % outlasts the 80 ms the BCU and the valve may take (docs/model.md)
+    assert driveline.summary["braking_deficit_episodes"] == 0
+    # of the paper scenario's criteria it fails only the paper's rear - front figure, which it moves on
+    # purpose (the front is lowered by the drag too); the steady-pedal jerk holds with the drag faded in
+    assert [f.split(":")[0] for f in driveline.failures] == ["front_below_rear_by_regen"], driveline.failures
     assert driveline.summary["speed_error_max_kmh"] < 2.0  # the driver still tracks the schedule

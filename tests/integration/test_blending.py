@@ -219,13 +219,16 @@ def test_motor_fault_open_blending_loses_braking_and_fails(runs):
     assert check.startswith("braking lost: ")
     # The motor applies nothing from the step at 38.0 s to the one before 40.0 s, and from the first step
     # the front is lowered for the full request: at 38 s, 18 N m x 0.66 x 5.763 / 36.48 = 1.9 bar, the
-    # whole 1.93 bar master cylinder, so half the demand (the front axle) is lost; later the request's
-    # equivalent is 3 of 3.5 bar. Above 5 % all along, the episode is counted from 80 ms in: 2 - 0.08 =
-    # 1.92 s (a step either end: 2 ms).
+    # whole 1.93 bar master cylinder, so the front axle's half of the demand (70 of 141 N m) is lost; later
+    # the request's equivalent is 3 of 3.5 bar. The engine in fuel cut makes up part of it through the
+    # shaft: its drag (the 1 N m aux loss less its -9.9 N m torque) x 0.66 x 6.60 = 48 N m at the wheels at
+    # 38 s, 54 N m at 40 s, so 16 % of the demand is lost at 38 s and up to 25 % later (the front's lag
+    # behind the conventional one's as the pedal rises). Above 5 % all along, the episode is counted from
+    # 80 ms in: 2 - 0.08 = 1.92 s (a step either end: 2 ms).
     assert s_["braking_deficit_s"] > 0.5
     assert s_["braking_deficit_s"] == pytest.approx(2.0 - 0.08, abs=0.002)
     assert s_["braking_deficit_episodes"] == 1
-    assert s_["braking_deficit_max_pct"] == pytest.approx(50.0, abs=1.0)  # measured 50.1 %
+    assert s_["braking_deficit_max_pct"] == pytest.approx(24.6, abs=1.0)  # measured 24.6 %
     s = run.s
     fault = run.rows(38.01, 40.0)
     assert np.all(s["regen_torque_nm"][fault] == 0.0)
@@ -235,7 +238,7 @@ def test_motor_fault_open_blending_loses_braking_and_fails(runs):
     expected = np.maximum(0.0, s["master_cylinder_bar"] - run.dp_request_bar())
     assert s["front_command_bar"][fault] == pytest.approx(expected[fault], abs=COMMAND_SLACK_BAR)  # <= 0.19
     share = s["braking_deficit_nm"][fault] / s["braking_demand_nm"][fault]
-    assert share.min() > 0.35  # measured 40-50 %
+    assert share.min() > 0.12  # measured 16-25 %
 
 
 def test_motor_fault_closed_blending_keeps_braking_and_passes(runs):

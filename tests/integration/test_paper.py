@@ -40,13 +40,16 @@ EQ3_LITERAL_CRITERIA = [
     },
     {
         # 2 T_R of friction go for T_R of regen (T_R / eta at the wheels): the front is short of
-        # T_R (2 - 1/eta) = 0.85 T_R, 25 N m x i N = 72 N m in overdrive, a fifth of a 5 bar stop's
-        # 365 N m (24 % measured); the bench's integrity check shows it, which is why the code splits
+        # T_R (2 - 1/eta) = 0.85 T_R, 25 N m x i N = 71 N m at the hard stop's mean ratio 0.58, less the
+        # engine's drag in fuel cut at the wheels (41 N m): 30 N m, 3 % of its 1010 N m demand (29.0 N m
+        # measured), under the bench's 5 %: the drag, which eq. (2) ignores, hides most of it
         "name": "literal_form_under_brakes",
         "description": "the literal form lowers the front by twice the regen: the car gets less than asked",
-        "summary": "braking_deficit_max_pct",
-        "min": 10.0,
-        "max": 35.0,
+        "signal": "braking_deficit_nm",
+        "stat": "mean",
+        "when": [{"signal": "regen_torque_nm", "gt": 24.0}, {"signal": "front_bar", "gt": 0.2}],
+        "min": 15.0,
+        "max": 45.0,
     },
 ]
 

@@ -157,13 +157,19 @@ def test_engine_drag_estimate_is_the_shipped_engine_s_friction_and_accessories()
     assert engine_drag_nm(p, 300.0) == pytest.approx(DRAG_300, abs=1e-12)
     # the plant's fuel-cut drag (Chen-Flynn friction) plus the accessories' 1 N m, to within the
     # defaults' rounding to three decimals (at most 0.001 + 0.001 n + 0.001 n^2 N m)
-    for rpm in (900.0, 1500.0, 3000.0, 6000.0):
+    for rpm in (980.0, 1500.0, 3000.0, 6000.0):
         w = rpm * math.pi / 30.0
         plant = friction_torque_nm(cfg.plant.engine, w) + cfg.plant.engine.aux_loss_nm
         assert engine_drag_nm(p, w) == pytest.approx(plant, abs=0.05), rpm
     # at and below 880 r/min none: the plant refuels the engine below 840 (1.05 x idle), and the BCU's
     # estimate must be gone before the drag is (too much estimated drag is braking lost)
-    assert engine_drag_nm(p, 879.9 * math.pi / 30.0) == 0.0
+    assert engine_drag_nm(p, 879.99 * math.pi / 30.0) == 0.0
+    # between, a share in proportion over the 100 r/min fade (under the drag: the front over-brakes a
+    # little rather than step by the whole share in one cycle): half at 930 r/min
+    w = 930.0 * math.pi / 30.0
+    full = friction_torque_nm(cfg.plant.engine, w) + cfg.plant.engine.aux_loss_nm
+    assert engine_drag_nm(p, w) == pytest.approx(0.5 * full, abs=0.03)
+    assert engine_drag_nm(forms(p, engine_drag_fade_rpm=0.0), 880.1 * math.pi / 30.0) > 9.0  # 0: a step
 
 
 def test_driveline_form_counts_efficiency_and_drag_10kw():

@@ -133,26 +133,33 @@ def test_a_front_lost_while_braking_fails_the_run(make_core):
     _braking(core)
     core.plant.inject(STUCK_AT_ZERO)
     _steps(core, 500)
-    # By hand: in step j (from 0) the front falls 20 - 0.5 j -> 20 - 0.5 (j + 1), its trapezoid torque is
-    # (0.5 j + 0.25) x 36.48 N m short of the reference's, (0.5 j + 0.25) / 40 of the 40 bar demand:
-    # 4.4 % at j = 3, 5.6 % at j = 4, so the episode starts at j = 4 and counts from j = 4 + 80 (the
-    # tolerance) on: 500 - 84 = 416 steps = 0.416 s. The rate limit binds down to 0.5 / 0.0488 = 10.25 bar
-    # (20 steps to 10 bar), then the 20 ms lag takes the front toward 0: 10 e^-24 = 4e-10 bar at the end,
-    # and the car has lost the front axle's half of the demand: 50 %.
+    # By hand: the engine is in fuel cut with the clutch locked, so it brakes the car through the shaft
+    # too: the aux loss (1 N m) less its brake torque (-10.66 N m) at the CVT's 0.58 by then, times the
+    # wheel per motor torque (6.60): 44.7 N m at the wheels, 3.06 % of the 1459.2 N m demand, falling to
+    # 38.0 N m (2.60 %) as the car and the ratio slow. In step j (from 0) the front falls 20 - 0.5 j ->
+    # 20 - 0.5 (j + 1), its trapezoid torque is (0.5 j + 0.25) x 36.48 N m short of the reference's,
+    # (0.5 j + 0.25) / 40 of the 40 bar demand, less the drag's share: 3.8 % at j = 5, 5.1 % at j = 6, so
+    # the episode starts at j = 6 and counts from j = 6 + 80 (the tolerance) on: 500 - 86 = 414 steps =
+    # 0.414 s. The rate limit binds down to 0.5 / 0.0488 = 10.25 bar (20 steps to 10 bar), then the 20 ms
+    # lag takes the front toward 0: 10 e^-24 = 4e-10 bar at the end, and the car has lost the front
+    # axle's half of the demand less the drag: 50 - 2.60 = 47.4 %.
     i = core.integrity
-    assert i.deficit_s == pytest.approx(416 * DT, abs=1e-9)
+    s = core.state
+    drag_nm = (core.vehicle.plant.engine.aux_loss_nm - s.engine_torque_nm) * s.ratio * core._wheel_per_motor_nm
+    assert s.clutch_locked and drag_nm == pytest.approx(38.0, abs=0.1)
+    assert i.deficit_s == pytest.approx(414 * DT, abs=1e-9)
     assert i.episodes == 1
-    assert i.max_pct == pytest.approx(50.0, abs=1e-6)
+    assert i.max_pct == pytest.approx(50.0 - 100.0 * drag_nm / 1459.2, abs=1e-3)
     assert core.state.front_bar < 1e-9 and core.state.rear_bar == pytest.approx(MC_BAR, abs=1e-6)
     # 20 bar on the rear alone for 0.5 s from 13.9 m/s: still moving, so it was braking all along
     assert core.state.speed_mps > 10.0
     s = make_core.summary(core)
-    assert s["braking_deficit_s"] == pytest.approx(0.416, abs=1e-9)
+    assert s["braking_deficit_s"] == pytest.approx(0.414, abs=1e-9)
     assert s["braking_deficit_episodes"] == 1
     assert s["braking_integrity"] == "default"
     assert s["verdict"] == "fail"
     (check,) = s["failed_checks"]
-    assert check.startswith("braking lost: the car got 50.0 % less than the driver's demand at worst, 0.416 s in 1 ")
+    assert check.startswith("braking lost: the car got 47.4 % less than the driver's demand at worst, 0.414 s in 1 ")
     assert "beyond the 80 ms" in check
 
 
@@ -164,13 +171,15 @@ def test_a_deficit_within_the_tolerance_is_not_braking_lost(make_core):
     _steps(core, 20, rows)  # 20 ms stuck: the front falls at the rate limit to 10 bar
     core.plant.inject(HEALTHY)
     _steps(core, 200, rows)
-    # The valve recovers from 10 bar on its lag (0.0488 x 10 bar = 0.49 bar < the rate limit): 5 % of the
-    # demand is 2 bar short, reached after ln(10 / 2) / 0.0488 ~ 33 steps. The episode, from step 4 of the
-    # fault to ~20 + 33, lasts ~50 ms < 80 ms: it peaked at 25 % (10 of 40 bar) but is not counted.
+    # The valve recovers from 10 bar on its lag (0.0488 x 10 bar = 0.49 bar < the rate limit). The engine's
+    # drag (44 N m at the wheels, as above) makes up part of the front's shortfall, so 5 % of the demand is
+    # (72.96 + 44) / 36.48 = 3.2 bar short, reached after ln(10 / 3.2) / 0.0488 ~ 23 steps. The episode, from
+    # step 6 of the fault to ~20 + 23, lasts ~37 ms < 80 ms: it peaked at (9.75 x 36.48 - 44) / 1459.2 =
+    # 21.4 % but is not counted.
     deficit = _records(rows)["braking_deficit_nm"] / _records(rows)["braking_demand_nm"]
-    assert deficit.max() == pytest.approx(0.25, abs=0.01)
+    assert deficit.max() == pytest.approx(0.214, abs=0.005)
     over = np.flatnonzero(deficit > 0.05)
-    assert 40 <= len(over) <= 60 and np.all(np.diff(over) == 1)  # one episode of ~50 ms
+    assert 32 <= len(over) <= 42 and np.all(np.diff(over) == 1)  # one episode of ~37 ms
     assert core.integrity.deficit_s == 0.0 and core.integrity.episodes == 0
     s = make_core.summary(core)
     assert s["verdict"] == "pass" and s["failed_checks"] == []
@@ -230,12 +239,13 @@ def test_a_scenario_criterion_on_the_deficit_replaces_the_default(make_core, cri
     core.plant.inject(STUCK_AT_ZERO)
     rows: list = []
     _steps(core, 500, rows)
-    assert core.integrity.deficit_s == pytest.approx(0.416, abs=1e-9)  # the same loss as above
+    assert core.integrity.deficit_s == pytest.approx(0.414, abs=1e-9)  # the same loss as above
     s = make_core.summary(core, scenario)
     assert s["braking_integrity"] == "scenario"
     assert s["verdict"] == "pass" and s["failed_checks"] == []  # the bench leaves it to the criterion
-    # which passes: 0.416 s <= 1 s, 50 % <= 60 %, 1 episode, the deficit at most 730 N m (the front's
-    # 20 bar x 36.48) <= 1000 N m, what the car got at least the rear's 729.6 N m >= 500 N m
+    # which passes: 0.414 s <= 1 s, 47.4 % <= 60 %, 1 episode, the deficit at most 692 N m (the front's
+    # 20 bar x 36.48 less the engine's drag) <= 1000 N m, what the car got at least the rear's 729.6 N m
+    # and the drag, >= 500 N m
     results = judge(s, scenario.criteria, _records(rows))
     assert [r.passed for r in results] == [True]
     assert s["verdict"] == "pass"
@@ -250,7 +260,7 @@ def test_a_stricter_scenario_criterion_fails_the_run_in_its_own_name(make_core):
     s = make_core.summary(core, scenario)
     assert s["verdict"] == "pass"  # not the default's verdict ...
     judge(s, scenario.criteria, {})
-    assert s["verdict"] == "fail"  # ... the criterion's: 0.416 s > 0.1 s
+    assert s["verdict"] == "fail"  # ... the criterion's: 0.414 s > 0.1 s
     (check,) = s["failed_checks"]
     assert "no_loss" in check and not check.startswith("braking lost")
 
