@@ -33,7 +33,7 @@ from hil.io.can.codec import Codec
 from hil.io.can.port import CanPort
 from hil.runtime.bench import CYCLE_MESSAGE, INPUTS, MONITORED, Peer
 from hil.runtime.faults import Hook
-from hil.runtime.loop import Ticker
+from hil.runtime.loop import Ticker, lockstep_collector
 from hil.units import RPM, kw_to_w
 
 log = logging.getLogger("hil.links")
@@ -137,9 +137,10 @@ def serve_realtime(node: BcuNode[CanPort], stop: threading.Event) -> None:
 def serve_lockstep(node: BcuNode[CanPort], stop: threading.Event, wait_s: float = LOCKSTEP_WAIT_S) -> None:
     """Answer each bench cycle at once, until stop (the bench idle or gone: nothing to answer)."""
     cycle = 0
-    while not stop.is_set():
-        if node.lockstep_cycle(cycle, wait_s):
-            cycle += 1
+    with lockstep_collector():  # the bench's lockstep loop's collector (hil/runtime/loop.py)
+        while not stop.is_set():
+            if node.lockstep_cycle(cycle, wait_s):
+                cycle += 1
 
 
 def bcu_argv(

@@ -255,6 +255,26 @@ def wait_for_bcu(core: BenchCore, timeout_s: float, stop: threading.Event | None
     core.restart_cycles(time.monotonic() - t0)  # the run's clock starts now
 
 
+# A lockstep loop allocates a container or two per frame and per row, so CPython's default collector ran its
+# youngest generation every 700 of them, each time scanning the record's pending rows again (about 3 % of
+# a UDDS run's time). Its garbage is freed by reference counting; cycles wait for this many.
+LOCKSTEP_GC_THRESHOLD = (50_000, 20, 20)
+
+
+@contextmanager
+def lockstep_collector() -> Iterator[None]:
+    """Start-up objects frozen (never scanned again) and a lazier collector while inside; as before after."""
+    old = gc.get_threshold()
+    gc.collect()
+    gc.freeze()
+    gc.set_threshold(*LOCKSTEP_GC_THRESHOLD)
+    try:
+        yield
+    finally:
+        gc.set_threshold(*old)
+        gc.unfreeze()
+
+
 def run_lockstep(
     core: BenchCore,
     steps: int,
@@ -266,6 +286,21 @@ def run_lockstep(
 ) -> Timing:
     """As fast as possible; each CAN cycle waits for the BCU's answer to that cycle's sensor frame."""
     timing = Timing("lockstep")
+    with lockstep_collector():
+        _lockstep(core, steps, reply_timeout_s, timing, record, record_every, stop, peer)
+    return timing
+
+
+def _lockstep(
+    core: BenchCore,
+    steps: int,
+    reply_timeout_s: float,
+    timing: Timing,
+    record: Recorder | None,
+    record_every: int,
+    stop: threading.Event | None,
+    peer: Peer | None,
+) -> None:
     n = core.steps_per_cycle
     wall0 = time.perf_counter()
     k = 0
@@ -286,7 +321,6 @@ def run_lockstep(
         timing.steps += m
         _record(core, record, record_every)
     timing.wall_s = time.perf_counter() - wall0
-    return timing
 
 
 def prepare_realtime(cfg: RealtimeConfig) -> list[str]:

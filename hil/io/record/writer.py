@@ -1,4 +1,5 @@
-"""The run record, written off the hot path: a bounded queue and a writer thread; nothing lost on a clean stop."""
+"""The run record, written off the hot path: a bounded queue and a writer thread, and the rows' text made by a
+process of its own; nothing lost on a clean stop."""
 
 from __future__ import annotations
 
@@ -7,6 +8,9 @@ import logging
 import os
 import queue
 import shutil
+import struct
+import subprocess
+import sys
 import threading
 import warnings
 from collections.abc import Sequence
@@ -35,6 +39,39 @@ BATCH = 64  # items handed to the writer at a time: a list append per item inste
 BATCH_WAITING = 1024
 _STOP = object()
 _ROWS, _FRAMES = 0, 1  # what a batch holds
+
+# The rows' text, made in a process of its own: a float's shortest repr (what round-trips it exactly, so
+# two identical runs give identical files) costs about 0.5 us, 25 us a 46-column row, and in a thread it
+# held the GIL for a fifth of the loop's time. The writer thread packs each row as C doubles (exact) into
+# this process's stdin; it appends the rows to signals.csv as they come and finishes at end of input,
+# also when the bench is killed. It ignores SIGINT and SIGTERM, which reach the whole process group: the
+# bench ends it by closing the pipe, once everything is written. -I -S: it imports nothing of ours or of
+# site-packages, so it starts in a few ms.
+_ROW_TEXT = r"""
+import signal, struct, sys
+signal.signal(signal.SIGINT, signal.SIG_IGN)
+signal.signal(signal.SIGTERM, signal.SIG_IGN)
+path, n = sys.argv[1], int(sys.argv[2])
+rec = struct.Struct(f"{n}d")
+size, read, rest = rec.size, sys.stdin.buffer.read1, b""
+try:
+    with open(path, "a", encoding="utf-8", newline="") as out:
+        while chunk := read(1 << 20):
+            rest += chunk
+            whole = len(rest) - len(rest) % size
+            if whole:
+                # a tuple's repr is its floats' reprs, made in one call (a 1-tuple's ends in a comma)
+                rows = rec.iter_unpack(rest[:whole])
+                out.write("".join([repr(r)[1:-1].replace(", ", ",").rstrip(",") + "\n" for r in rows]))
+                rest = rest[whole:]
+except OSError as e:
+    sys.stderr.write(f"{path}: {e.strerror or e}\n")
+    sys.exit(1)
+if rest:
+    sys.stderr.write(f"{path}: the last row came torn ({len(rest)} of {size} bytes)\n")
+    sys.exit(1)
+"""
+ROW_TEXT_WAIT_S = 60.0  # for the row-text process to write what it was sent, after the bench's last row
 
 
 class RecordError(HilError, RuntimeError):
@@ -73,8 +110,14 @@ class RunRecorder:
         self._rows: list[tuple[float, ...]] = []
         self._frames: list[can.Message] = []
         self._closed = False
-        self._csv = open(self.partial / SIGNALS_CSV, "w", encoding="utf-8", newline="")
-        self._csv.write(",".join(self.columns) + "\n")
+        (self.partial / SIGNALS_CSV).write_text(",".join(self.columns) + "\n", encoding="utf-8")
+        self._pack = struct.Struct(f"{len(self.columns)}d").pack
+        self._text = subprocess.Popen(
+            [sys.executable, "-I", "-S", "-c", _ROW_TEXT, str(self.partial / SIGNALS_CSV), str(len(self.columns))],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+        )
         self._can_name = CAN_LOG[can_log]
         self._can = CanLog(self.partial / self._can_name)
         self._error: BaseException | None = None
@@ -147,9 +190,8 @@ class RunRecorder:
                     self._can.write(items)
                     self.frames += len(items)
                 else:
-                    # repr of a float round-trips exactly: two identical runs give identical files; a tuple's
-                    # repr is its floats' reprs, made in one call (a 1-tuple's ends in a comma)
-                    self._csv.write("".join([repr(row)[1:-1].replace(", ", ",").rstrip(",") + "\n" for row in items]))
+                    pack = self._pack
+                    self._text.stdin.write(b"".join([pack(*row) for row in items]))  # type: ignore[union-attr]
                     self.rows += len(items)
         except BaseException as e:  # the loop must not die of a full disk; finish() reports it
             self._error = e
@@ -167,11 +209,31 @@ class RunRecorder:
         self._rows, self._frames = [], []
         self._queue.put(_STOP)
         self._thread.join()
-        for close in (self._csv.close, self._can.stop):
-            try:
-                close()
-            except OSError as e:
-                self._error = self._error or e
+        try:
+            self._can.stop()
+        except OSError as e:
+            self._error = self._error or e
+        self._error = self._end_text() or self._error
+
+    def _end_text(self) -> OSError | None:
+        """End of input for the row-text process; what it could not write, if anything (its own error
+        rather than the broken pipe the writer thread saw)."""
+        proc = self._text
+        try:
+            proc.stdin.close()  # type: ignore[union-attr]
+        except OSError:
+            pass
+        try:
+            proc.wait(ROW_TEXT_WAIT_S)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+            return OSError(f"the row-text process did not finish in {ROW_TEXT_WAIT_S:g} s")
+        with proc.stderr:  # type: ignore[union-attr]
+            err = proc.stderr.read()  # type: ignore[union-attr]  # a line or two: it cannot fill the pipe
+        if proc.returncode != 0:
+            return OSError(err.decode(errors="replace").strip() or f"the row-text process exited {proc.returncode}")
+        return None
 
     # -- the end -------------------------------------------------------------------------------------
 

@@ -3,7 +3,12 @@
 from __future__ import annotations
 
 import json
+import os
+import signal
 import subprocess
+import sys
+import textwrap
+import threading
 import time
 
 import can
@@ -13,12 +18,14 @@ import yaml
 from hil.io.record.writer import RecordError, RunRecorder, read_signals
 
 
-class SlowRepr(float):
-    """A value whose formatting takes a while: holds the writer thread so the queue fills."""
+PIPE_ROWS = 3 * 65536 // 8  # 1-column rows (8 bytes packed) well beyond a pipe's 64 KiB
 
-    def __repr__(self) -> str:
-        time.sleep(0.5)
-        return float.__repr__(self)
+
+def hold_row_text(rec: RunRecorder) -> threading.Timer:
+    """Stop the record's row-text process (a writer that cannot keep up: a slow disk) until the returned
+    timer, started by the caller, continues it: once the pipe to it is full the writer thread waits."""
+    os.kill(rec._text.pid, signal.SIGSTOP)
+    return threading.Timer(0.5, os.kill, (rec._text.pid, signal.SIGCONT))
 
 
 @pytest.mark.parametrize("fmt", ["blf", "log"])
@@ -44,15 +51,15 @@ def test_clean_finish_writes_every_part_and_publishes_the_directory(tmp_path, fm
 
 def test_a_full_queue_drops_and_counts_instead_of_blocking(tmp_path):
     rec = RunRecorder(tmp_path / "run", ("t_s",), "blf", 100)
-    rec.row((SlowRepr(0.0),))
-    time.sleep(0.05)  # the writer is now formatting the slow row
+    resume = hold_row_text(rec)
     t0 = time.perf_counter()
-    for k in range(1000):
+    for k in range(PIPE_ROWS):
         rec.row((float(k),))
-    assert time.perf_counter() - t0 < 0.4  # never waited for the writer (it sleeps 0.5 s)
+    assert time.perf_counter() - t0 < 0.4  # never waited for the writer (held for 0.5 s)
+    resume.start()
     rec.finish({}, {}, {})
     rows = len(read_signals(tmp_path / "run" / "signals.csv")["t_s"])
-    assert rec.dropped > 0 and rows + rec.dropped == 1001
+    assert rec.dropped > 0 and rows + rec.dropped == PIPE_ROWS
     assert json.loads((tmp_path / "run" / "summary.json").read_text())["dropped_records"] == rec.dropped
 
 
@@ -60,13 +67,52 @@ def test_a_lockstep_recorder_waits_for_its_writer_and_loses_nothing(tmp_path):
     """A lockstep run has no clock to keep: with the queue full it waits (a compiled lockstep UDDS ran
     at 72x real time and dropped 177 344 rows before it did)."""
     rec = RunRecorder(tmp_path / "run", ("t_s",), "blf", 100, wait=True)
-    rec.row((SlowRepr(0.0),))
-    time.sleep(0.05)  # the writer is now formatting the slow row
-    for k in range(1000):
+    resume = hold_row_text(rec)
+    resume.start()  # from its own thread: this one waits
+    t0 = time.perf_counter()
+    for k in range(PIPE_ROWS):
         rec.row((float(k),))
     rec.finish({}, {}, {})
+    assert time.perf_counter() - t0 > 0.4  # it did wait
     t = read_signals(tmp_path / "run" / "signals.csv")["t_s"]
-    assert rec.dropped == 0 and len(t) == 1001 and list(t[1:]) == [float(k) for k in range(1000)]
+    assert rec.dropped == 0 and list(t) == [float(k) for k in range(PIPE_ROWS)]
+
+
+def test_rows_are_written_as_their_floats_exact_repr(tmp_path):
+    """The rows' text comes from another process, through the floats' bytes: every value is written as
+    Python's repr of it, whatever it is."""
+    values = (0.1, -0.0, 1e-300, 5e-324, 1e16, 123456789.125, float("inf"), float("-inf"), float("nan"), 2.0 / 3.0)
+    rec = RunRecorder(tmp_path / "run", [f"c{k}" for k in range(len(values))], "log")
+    rec.row(values)
+    rec.row(tuple(-v for v in values))
+    out = rec.flush()
+    lines = out.read_text().splitlines()
+    assert lines[1:] == [",".join(repr(v) for v in row) for row in (values, tuple(-v for v in values))]
+    rec.finish({}, {}, {})
+
+
+def test_a_killed_bench_leaves_the_rows_it_handed_over(tmp_path):
+    """SIGKILL ends the bench and its writer thread at once; the row-text process, left with the pipe's
+    end, writes out every row it was handed before it goes."""
+    bench = textwrap.dedent(f"""
+        import os, signal, time
+        from hil.io.record.writer import RunRecorder
+        rec = RunRecorder({str(tmp_path / "run")!r}, ("t_s", "v"), "log", wait=True)
+        for k in range(5000):
+            rec.row((k * 0.01, k / 3.0))
+        time.sleep(0.5)  # the writer thread has piped the four whole batches of 1024 by now
+        os.kill(os.getpid(), signal.SIGKILL)
+    """)
+    proc = subprocess.run([sys.executable, "-c", bench], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr
+    partial = tmp_path / "run.partial" / "signals.csv"
+    for _ in range(100):  # the row-text process finishes on its own, after its parent
+        lines = partial.read_text().splitlines()
+        if len(lines) == 1 + 4096:
+            break
+        time.sleep(0.05)
+    assert len(lines) == 1 + 4096
+    assert lines[-1] == f"{4095 * 0.01!r},{4095 / 3.0!r}"
 
 
 def test_abandon_leaves_nothing_of_an_empty_record_and_a_used_directory_is_refused(tmp_path):
