@@ -40,6 +40,7 @@ from hil.control.variables import EXTRA, READABLE, BadRequest, Writable, number,
 from hil.errors import HilError, UsageError, one_line
 from hil.faults import Fault, FaultError, parse_faults, table
 from hil.io.files.config import bus_info
+from hil.io.record.control import CAPTURE_DIR, TOKEN_FILE, ControlLog, write_capture, write_token
 from hil.io.record.schema import COLUMNS
 from hil.plant.driving_schedule import GRID_RATE_HZ
 from hil.runtime.bench import DelayedSchedule
@@ -56,9 +57,6 @@ MAX_BODY = 256 * 1024  # a table stimulus of 10000 points fits
 CAPTURES_KEPT = 32  # finished captures whose data GET /api/captures/ID returns (the files stay in the record)
 RATE_WINDOW_S = 1.0
 SWITCH_INTERVAL_S = float(os.environ.get("HIL_CONTROL_SWITCH_S", "20e-6"))
-TOKEN_FILE = "control_token"
-LOG_FILE = "control.jsonl"
-CAPTURE_DIR = "captures"
 LIVE = (
     "target_speed_kmh",
     "speed_kmh",
@@ -220,7 +218,7 @@ class Control:
         self._thread: threading.Thread | None = None
         self._ready = threading.Event()
         self._failed: BaseException | None = None
-        self._log_file: Any = None
+        self._log_file: ControlLog | None = None
         self._sent = 0
         self.run: RunContext
         self.live: LiveBench
@@ -237,11 +235,8 @@ class Control:
         self.table = writables(run.core.vehicle)
         self.live = LiveBench(run, self.table)
         run.core.cycle_hooks.append(self.live.hook)
-        fd = os.open(run.record_dir / TOKEN_FILE, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-        with os.fdopen(fd, "w") as f:
-            os.fchmod(f.fileno(), 0o600)
-            f.write(self.token + "\n")
-        self._log_file = open(run.record_dir / LOG_FILE, "a", encoding="utf-8")
+        write_token(run.record_dir, self.token)
+        self._log_file = ControlLog(run.record_dir)
         self._thread = threading.Thread(target=self._serve, name="hil-control", daemon=True)
         self._thread.start()
         self._ready.wait(30.0)
@@ -782,8 +777,7 @@ class Control:
         line = _dumps({"wall": _wall(), **entry})
         with self._lock:
             if self._log_file is not None:
-                self._log_file.write(line + "\n")
-                self._log_file.flush()
+                self._log_file.write(line)
 
     def _log_write(self, request: web.Request, status: int, payload: Any, authorized: bool) -> None:
         peer = request.transport.get_extra_info("peername") if request.transport is not None else None
@@ -817,16 +811,10 @@ class Control:
         meta = self._captures.setdefault(r.id, {"id": r.id, **r.spec.describe()})
         meta.update(state=r.state, armed_s=r.armed_s, trigger_s=r.trigger_s, rows=len(r.rows))
         if r.rows:
-            folder = self.run.record_dir / CAPTURE_DIR
-            folder.mkdir(exist_ok=True)
             cols = r.columns()
-            name = f"capture_{r.id}.csv"
-            with open(folder / name, "w", encoding="utf-8") as f:
-                f.write(",".join(cols) + "\n")
-                for values in zip(*cols.values()):
-                    f.write(",".join(map(repr, values)) + "\n")
-            meta["file"] = f"{CAPTURE_DIR}/{name}"
-            meta["path"] = str(folder / name)
+            path = write_capture(self.run.record_dir, r.id, cols)
+            meta["file"] = f"{CAPTURE_DIR}/{path.name}"
+            meta["path"] = str(path)
             self._capture_data[r.id] = cols
             while len(self._capture_data) > CAPTURES_KEPT:
                 del self._capture_data[next(iter(self._capture_data))]
