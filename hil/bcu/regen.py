@@ -154,7 +154,7 @@ class RegenParams:
         optional=True,
     )
     engine_drag_fade_rpm: float = param(
-        "the estimate rises from 0 at engine_drag_above_rpm to its full value this much faster (0: a step)",
+        "the estimate rises from 0 at engine_drag_above_rpm to its full value this many r/min above it (0: a step)",
         ge=0,
         within=(0, 2000),
         unit="r/min",

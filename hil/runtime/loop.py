@@ -261,18 +261,34 @@ def wait_for_bcu(core: BenchCore, timeout_s: float, stop: threading.Event | None
 LOCKSTEP_GC_THRESHOLD = (50_000, 20, 20)
 
 
+class _Collector:
+    """The loops inside lockstep_collector, and the collector's thresholds before the first of them."""
+
+    lock = threading.Lock()
+    users = 0
+    before = gc.get_threshold()
+
+
 @contextmanager
 def lockstep_collector() -> Iterator[None]:
-    """Start-up objects frozen (never scanned again) and a lazier collector while inside; as before after."""
-    old = gc.get_threshold()
-    gc.collect()
-    gc.freeze()
-    gc.set_threshold(*LOCKSTEP_GC_THRESHOLD)
+    """Start-up objects frozen (never scanned again) and a lazier collector while inside; as before once the
+    last loop inside has left (a worker with threads may run two runs at once)."""
+    c = _Collector
+    with c.lock:
+        if c.users == 0:
+            c.before = gc.get_threshold()
+            gc.collect()
+            gc.freeze()
+            gc.set_threshold(*LOCKSTEP_GC_THRESHOLD)
+        c.users += 1
     try:
         yield
     finally:
-        gc.set_threshold(*old)
-        gc.unfreeze()
+        with c.lock:
+            c.users -= 1
+            if c.users == 0:
+                gc.set_threshold(*c.before)
+                gc.unfreeze()
 
 
 def run_lockstep(

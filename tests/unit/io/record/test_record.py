@@ -17,7 +17,6 @@ import yaml
 
 from hil.io.record.writer import RecordError, RunRecorder, read_signals
 
-
 PIPE_ROWS = 3 * 65536 // 8  # 1-column rows (8 bytes packed) well beyond a pipe's 64 KiB
 
 
