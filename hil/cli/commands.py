@@ -262,7 +262,6 @@ class Progress:
         # the factor is counted from the first step seen (the start-up is no simulated time), or, for a run
         # done before the first update, from here
         since = (time.perf_counter(), 0)
-        begun = False
 
         def show(k: int) -> None:
             wall = time.perf_counter() - since[0]
@@ -273,8 +272,8 @@ class Progress:
         try:
             while not self._done.wait(self.PROGRESS_S):
                 k = run.core.k
-                if k and not begun:
-                    since, begun = (time.perf_counter(), k), True
+                if k and not since[1]:
+                    since = (time.perf_counter(), k)
                 show(k)
             show(run.core.k)
         finally:
