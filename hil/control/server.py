@@ -281,15 +281,7 @@ class Control:
     # -- the server's thread ---------------------------------------------------------------------------
 
     def _serve(self) -> None:
-        prio = self.run.bench.realtime.sched_fifo_priority
-        if prio is not None and self.run.bench.clock == "realtime":
-            # a realtime loop at SCHED_FIFO waits for the GIL whoever holds it: a server thread of normal priority
-            # that the host's other processes preempt while it holds the GIL would stall the loop for as long
-            # (priority inversion); one step below the loop it is preempted by the loop alone
-            try:
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(max(1, prio - 1)))
-            except (OSError, AttributeError) as e:
-                log.warning("control: SCHED_FIFO %d for the server's thread not applied: %s", prio - 1, e)
+        # at SCHED_FIFO one step below a realtime loop, as the process's other threads (loop.prepare_realtime)
         loop = asyncio.new_event_loop()
         asyncio.set_event_loop(loop)
         runner: web.AppRunner | None = None

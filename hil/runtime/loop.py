@@ -352,6 +352,8 @@ def prepare_realtime(cfg: RealtimeConfig) -> list[str]:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(cfg.sched_fifo_priority))
         except (OSError, AttributeError) as e:
             warnings.append(f"SCHED_FIFO {cfg.sched_fifo_priority} not applied: {e}")
+        else:
+            warnings += _companions_below(cfg.sched_fifo_priority)
     if cfg.mlockall:
         try:
             import ctypes
@@ -365,6 +367,25 @@ def prepare_realtime(cfg: RealtimeConfig) -> list[str]:
         gc.freeze()  # start-up objects never scanned again: no 5-12 ms collector pauses in the loop
     for w in warnings:
         log.warning("realtime: %s; going on without it", w)
+    return warnings
+
+
+def _companions_below(priority: int) -> list[str]:
+    """Every other thread of this process at SCHED_FIFO one step below the loop. The loop waits for the
+    GIL whoever holds it: a thread of normal priority (the record's writer, an embedded BCU) preempted
+    by the host's other processes while it holds the GIL stalls the loop for as long (priority inversion:
+    beside six busy processes a 10 s run's latest wake-up was 7.9-8.0 ms late, 2.1-4.1 ms with this). One
+    step below, only the loop preempts them. Threads started later inherit their starter's policy."""
+    warnings = []
+    me = threading.get_ident()
+    for t in threading.enumerate():
+        if t.ident == me or t.native_id is None or not t.is_alive():
+            continue
+        try:
+            os.sched_setscheduler(t.native_id, os.SCHED_FIFO, os.sched_param(max(1, priority - 1)))
+        except OSError as e:
+            if t.is_alive():  # one that ended meanwhile needs nothing
+                warnings.append(f"SCHED_FIFO {max(1, priority - 1)} for thread {t.name} not applied: {e}")
     return warnings
 
 

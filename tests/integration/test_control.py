@@ -450,8 +450,13 @@ LOAD_HZ = 100.0  # the issue's client: a read every 10 ms
 # (its switch interval, 20 us), and now and then for longer. A server that held the loop up (the GIL kept for
 # a request's whole handling, or a thread preempted while holding it) shows well above: with the server's
 # thread at normal priority (preempted by the host's other processes while it held the GIL) two loaded runs
-# overran 129 and 496 times beside 39 and 14 unloaded, lateness p99 1.3 and 13 ms.
+# overran 129 and 496 times beside 39 and 14 unloaded, lateness p99 1.3 and 13 ms. The host's disk writes
+# stall any loop, ours or not: a minimal sleeping loop at SCHED_FIFO overran 51 and 69 times in 10 s beside a
+# `dd conv=fsync` loop and never without; a CI run's loaded pair once overran 721 times beside 69. Such a
+# burst falls into one round of four runs; a server that holds the loop up does so in every round: up to
+# ROUNDS rounds are run, and the first within the margin passes.
 MARGIN_STEPS_FRACTION = 0.01
+ROUNDS = 3
 
 
 def _fifo_bench(tmp_path: Path) -> Path:
@@ -521,20 +526,28 @@ def test_a_client_reading_at_100_hz_does_not_make_the_loop_overrun(tmp_path):
     data.update(name="udds_load", duration_s=LOAD_S, max_speed_error_kmh=10.0)
     scenario = tmp_path / "udds_load.yaml"
     scenario.write_text(yaml.safe_dump(data))
-    runs = [_timed_run(tmp_path, f"run{k}", bench, scenario, load) for k, load in enumerate((False, True, True, False))]
-    quiet = [runs[0][0], runs[3][0]]
-    loaded = [runs[1][0], runs[2][0]]
-    reads = runs[1][1] + runs[2][1]
-    margin = int(MARGIN_STEPS_FRACTION * sum(t["steps"] for t in loaded))
-    print(
-        f"overruns in {LOAD_S:g} s realtime runs: unloaded {[t['overruns'] for t in quiet]} (lateness p99 "
-        f"{[t['lateness_p99_us'] for t in quiet]} us), with a client reading at {LOAD_HZ:g} Hz "
-        f"{[t['overruns'] for t in loaded]} (p99 {[t['lateness_p99_us'] for t in loaded]} us; {reads} reads); "
-        f"margin {margin}"
-    )
-    assert all(t["steps"] == int(LOAD_S * 1000) for t in quiet + loaded)
-    assert reads > 0.5 * 2 * LOAD_S * LOAD_HZ  # the load was there (a slow host sends fewer, never none)
-    assert sum(t["overruns"] for t in loaded) <= sum(t["overruns"] for t in quiet) + margin
+    rounds = []
+    for r in range(ROUNDS):
+        runs = [
+            _timed_run(tmp_path, f"round{r}-run{k}", bench, scenario, load)
+            for k, load in enumerate((False, True, True, False))
+        ]
+        quiet = [runs[0][0], runs[3][0]]
+        loaded = [runs[1][0], runs[2][0]]
+        reads = runs[1][1] + runs[2][1]
+        margin = int(MARGIN_STEPS_FRACTION * sum(t["steps"] for t in loaded))
+        print(
+            f"round {r}: overruns in {LOAD_S:g} s realtime runs: unloaded {[t['overruns'] for t in quiet]} "
+            f"(lateness p99 {[t['lateness_p99_us'] for t in quiet]} us), with a client reading at {LOAD_HZ:g} Hz "
+            f"{[t['overruns'] for t in loaded]} (p99 {[t['lateness_p99_us'] for t in loaded]} us; {reads} reads); "
+            f"margin {margin}"
+        )
+        assert all(t["steps"] == int(LOAD_S * 1000) for t in quiet + loaded)
+        assert reads > 0.5 * 2 * LOAD_S * LOAD_HZ  # the load was there (a slow host sends fewer, never none)
+        rounds.append((sum(t["overruns"] for t in loaded), sum(t["overruns"] for t in quiet) + margin))
+        if rounds[-1][0] <= rounds[-1][1]:
+            break
+    assert rounds[-1][0] <= rounds[-1][1], f"loaded overruns above unloaded + margin in every round: {rounds}"
 
 
 # -- the overrides on both plant paths, in-process -----------------------------------------------------------

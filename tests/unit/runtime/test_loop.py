@@ -306,3 +306,30 @@ def test_lateness_outside_the_histograms_range_keeps_exact_extremes():
     assert (late.min_us, late.max_us) == (-3.0, 2.0 * loop.LATENESS_TOP / loop.LATENESS_PER_US)
     assert late.quantile(1 / 3) == 0.0 and late.quantile(0.5) == 5.0
     assert late.quantile(0.99) <= late.max_us
+
+
+def test_the_processes_other_threads_run_one_step_below_a_fifo_loop():
+    """A thread of normal priority that holds the GIL when the loop wakes stalls it for as long as the
+    host's other processes keep that thread off its CPU: prepare_realtime puts every other thread one step
+    below the loop. In a process of its own, so that this test's worker keeps its own scheduling."""
+    import subprocess
+    import sys
+
+    code = """
+import os, threading
+from hil.config import RealtimeConfig
+from hil.runtime.loop import prepare_realtime
+go = threading.Event()
+t = threading.Thread(target=go.wait, name="companion")
+t.start()
+cfg = RealtimeConfig(sched_fifo_priority=10, cpu=None, mlockall=False, gc_freeze=False, spin_s=0.0, max_catchup_steps=0)
+print(prepare_realtime(cfg))
+print(os.sched_getscheduler(0) == os.SCHED_FIFO, os.sched_getparam(0).sched_priority)
+print(os.sched_getscheduler(t.native_id) == os.SCHED_FIFO, os.sched_getparam(t.native_id).sched_priority)
+go.set()
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    warnings, loop_thread, companion = out.stdout.splitlines()
+    if "not applied" in warnings:
+        pytest.skip(f"SCHED_FIFO is not permitted here: {warnings}")
+    assert (warnings, loop_thread, companion) == ("[]", "True 10", "True 9")
