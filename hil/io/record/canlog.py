@@ -1,18 +1,26 @@
-"""The run's CAN log: python-can's writer for the format (can.Logger), frames handed over in batches.
+"""The run's CAN log: python-can's writer for the format (can.Logger), frames handed over in batches, written
+by a process of its own (main()).
 
 A lockstep UDDS logs about 700 000 frames; python-can's BLFWriter packs each one with four struct calls
-and list appends (about 4 us a frame here, the writer thread's largest cost, taken from the loop's GIL).
-For BLF the batch's ordinary frames (classic CAN, not remote, not error) are packed in one pass, one
-struct call each, into the very bytes BLFWriter.on_message_received would buffer, and go through BLFWriter's own
-containers, compression and header; anything else goes frame by frame through python-can, in order.
+and list appends (about 4 us a frame here). In the bench's record thread that was taken from the loop's GIL,
+so the thread hands each batch over as pickled `fields` tuples (0.3 us a frame) to this module run as a
+process, which writes the log and closes it at end of input, also when the bench is killed: a SIGKILLed
+run leaves a whole, readable log of every batch handed over. For BLF the batch's ordinary frames (classic
+CAN, not remote, not error) are packed in one pass, one struct call each, into the very bytes
+BLFWriter.on_message_received would buffer, and go through BLFWriter's own containers, compression and header;
+anything else goes frame by frame through python-can, in order.
 tests/unit/io/test_canlog.py holds the file to python-can's, byte for byte.
 """
 
 from __future__ import annotations
 
 import os
+import pickle
+import signal
 import struct
+import sys
 from collections.abc import Sequence
+from typing import Any
 
 import can
 from can.io import blf
@@ -99,3 +107,57 @@ class CanLog:
         w.object_count += len(frames)
         while w._buffer_size >= w.max_container_size:
             w._flush()
+
+
+def fields(m: can.Message) -> tuple[Any, ...]:
+    """A frame as the tuple can.Message(*fields) makes again (its constructor's order)."""
+    return (
+        m.timestamp,
+        m.arbitration_id,
+        m.is_extended_id,
+        m.is_remote_frame,
+        m.is_error_frame,
+        m.channel,
+        m.dlc,
+        m.data,
+        m.is_fd,
+        m.is_rx,
+        m.bitrate_switch,
+        m.error_state_indicator,
+    )
+
+
+def main(argv: Sequence[str] = ()) -> int:
+    """The CAN-log process of a run record (hil/io/record/writer.py): pickled lists of `fields` tuples from
+    stdin into the log at argv[0], closed at end of input. It ignores SIGINT and SIGTERM, which reach the
+    whole process group: the bench ends it by closing the pipe, once everything is handed over."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    path = argv[0]
+    torn = False
+    try:
+        log = CanLog(path)
+        try:
+            stdin = sys.stdin.buffer
+            while True:
+                try:
+                    batch = pickle.load(stdin)
+                except EOFError:  # the end, or a batch cut short by a killed bench: what came whole is kept
+                    break
+                except pickle.UnpicklingError:
+                    torn = True
+                    break
+                log.write([can.Message(*f) for f in batch])
+        finally:
+            log.stop()
+    except OSError as e:
+        sys.stderr.write(f"{path}: {e.strerror or e}\n")
+        return 1
+    if torn:
+        sys.stderr.write(f"{path}: the last batch of frames came torn\n")
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -1,11 +1,12 @@
-"""The run record, written off the hot path: a bounded queue and a writer thread, and the rows' text made by a
-process of its own; nothing lost on a clean stop."""
+"""The run record, written off the hot path: a bounded queue and a writer thread, the rows' text and the CAN
+log each made by a process of its own; nothing lost on a clean stop, nor of what was handed over on a kill."""
 
 from __future__ import annotations
 
 import json
 import logging
 import os
+import pickle
 import queue
 import shutil
 import struct
@@ -21,8 +22,9 @@ import can
 import numpy as np
 import yaml
 
+import hil
 from hil.errors import HilError
-from hil.io.record.canlog import CanLog
+from hil.io.record import canlog
 
 log = logging.getLogger("hil.record")
 
@@ -71,7 +73,13 @@ if rest:
     sys.stderr.write(f"{path}: the last row came torn ({len(rest)} of {size} bytes)\n")
     sys.exit(1)
 """
-ROW_TEXT_WAIT_S = 60.0  # for the row-text process to write what it was sent, after the bench's last row
+# The CAN log's process (hil/io/record/canlog.py main()), with this checkout's hil first on its path
+_CAN_LOG = (
+    "import sys; sys.path.insert(0, sys.argv.pop(1)); "
+    "from hil.io.record.canlog import main; sys.exit(main(sys.argv[1:]))"
+)
+_HIL_ROOT = str(Path(hil.__file__).resolve().parents[1])
+CHILD_WAIT_S = 60.0  # for the row-text or CAN-log process to write what it was sent, after the bench's last item
 
 
 class RecordError(HilError, RuntimeError):
@@ -119,7 +127,12 @@ class RunRecorder:
             stderr=subprocess.PIPE,
         )
         self._can_name = CAN_LOG[can_log]
-        self._can = CanLog(self.partial / self._can_name)
+        self._can = subprocess.Popen(
+            [sys.executable, "-I", "-c", _CAN_LOG, _HIL_ROOT, str(self.partial / self._can_name)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+        )
         self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._write, name="hil-record", daemon=True)
         self._thread.start()
@@ -187,7 +200,8 @@ class RunRecorder:
                     return
                 kind, items = batch
                 if kind == _FRAMES:
-                    self._can.write(items)
+                    fields = canlog.fields
+                    pickle.dump([fields(m) for m in items], self._can.stdin, pickle.HIGHEST_PROTOCOL)  # type: ignore[arg-type]
                     self.frames += len(items)
                 else:
                     pack = self._pack
@@ -209,31 +223,8 @@ class RunRecorder:
         self._rows, self._frames = [], []
         self._queue.put(_STOP)
         self._thread.join()
-        try:
-            self._can.stop()
-        except OSError as e:
-            self._error = self._error or e
-        self._error = self._end_text() or self._error
-
-    def _end_text(self) -> OSError | None:
-        """End of input for the row-text process; what it could not write, if anything (its own error
-        rather than the broken pipe the writer thread saw)."""
-        proc = self._text
-        try:
-            proc.stdin.close()  # type: ignore[union-attr]
-        except OSError:
-            pass
-        try:
-            proc.wait(ROW_TEXT_WAIT_S)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-            return OSError(f"the row-text process did not finish in {ROW_TEXT_WAIT_S:g} s")
-        with proc.stderr:  # type: ignore[union-attr]
-            err = proc.stderr.read()  # type: ignore[union-attr]  # a line or two: it cannot fill the pipe
-        if proc.returncode != 0:
-            return OSError(err.decode(errors="replace").strip() or f"the row-text process exited {proc.returncode}")
-        return None
+        text, frames = _end(self._text, "row-text"), _end(self._can, "CAN-log")
+        self._error = text or frames or self._error
 
     # -- the end -------------------------------------------------------------------------------------
 
@@ -259,17 +250,22 @@ class RunRecorder:
         """Flush everything queued, write summary, config and timing, and publish the directory."""
         summary = {**summary, "dropped_records": self.dropped}
         stops = summary.pop(LEDGER_STOPS, None)
+        failed: RecordError | None = None
         try:
             self.flush()
-        finally:  # the summary even of a record that failed: it stays in .partial/, never published
-            try:
-                if stops is not None:
-                    write_ledger(self.partial / LEDGER_CSV, stops)
-                (self.partial / SUMMARY_JSON).write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-                (self.partial / CONFIG_YAML).write_text(yaml.safe_dump(config, sort_keys=False), encoding="utf-8")
-                (self.partial / TIMING_JSON).write_text(json.dumps(timing, indent=2) + "\n", encoding="utf-8")
-            except OSError as e:
-                raise RecordError(f"{self.partial}: writing the record failed: {e.strerror}") from None
+        except RecordError as e:
+            failed = e  # the summary is still written (the record stays in .partial/, never published)
+        try:
+            if stops is not None:
+                write_ledger(self.partial / LEDGER_CSV, stops)
+            (self.partial / SUMMARY_JSON).write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+            (self.partial / CONFIG_YAML).write_text(yaml.safe_dump(config, sort_keys=False), encoding="utf-8")
+            (self.partial / TIMING_JSON).write_text(json.dumps(timing, indent=2) + "\n", encoding="utf-8")
+        except OSError as e:
+            # the first failure is the one to report: it names the file (a full disk fails these too)
+            raise failed or RecordError(f"{self.partial}: writing the record failed: {e.strerror}") from None
+        if failed is not None:
+            raise failed
         if self.out.exists():
             self.out.rmdir()  # empty: checked at start
         self.partial.rename(self.out)
@@ -288,6 +284,26 @@ class RunRecorder:
     @property
     def can_log_name(self) -> str:
         return self._can_name
+
+
+def _end(proc: subprocess.Popen[bytes], what: str) -> OSError | None:
+    """End of input for a record's process (`what` it makes); what it could not write, if anything (its own
+    error rather than the broken pipe the writer thread saw)."""
+    try:
+        proc.stdin.close()  # type: ignore[union-attr]
+    except OSError:
+        pass
+    try:
+        proc.wait(CHILD_WAIT_S)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        return OSError(f"the {what} process did not finish in {CHILD_WAIT_S:g} s")
+    with proc.stderr:  # type: ignore[union-attr]
+        err = proc.stderr.read()  # type: ignore[union-attr]  # a line or two: it cannot fill the pipe
+    if proc.returncode != 0:
+        return OSError(err.decode(errors="replace").strip() or f"the {what} process exited {proc.returncode}")
+    return None
 
 
 def read_signal_arrays(path: str | os.PathLike[str], max_rows: int | None = None) -> dict[str, np.ndarray]:

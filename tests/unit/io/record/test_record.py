@@ -156,6 +156,36 @@ def test_unique_names_take_the_next_free_suffix(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == [f"udds-20261214-101010{s}" for s in ("", "-2", "-3")]
 
 
+@pytest.mark.parametrize("fmt", ["blf", "log"])
+def test_a_killed_bench_leaves_a_whole_can_log_of_the_frames_it_handed_over(tmp_path, fmt):
+    """The CAN log is written by a process of its own too: after a SIGKILL of the bench it closes the log
+    (BLF's last container and its header with the object count), and every frame handed over is in it."""
+    bench = textwrap.dedent(f"""
+        import os, signal, time
+        import can
+        from hil.io.record.writer import RunRecorder
+        rec = RunRecorder({str(tmp_path / "run")!r}, ("t_s",), {fmt!r}, wait=True)
+        for k in range(5000):
+            rec.can(can.Message(timestamp=k * 0.01, arbitration_id=0xB0, is_extended_id=False, data=bytes([k % 256])))
+        time.sleep(0.5)  # the writer thread has handed over the four whole batches of 1024 by now
+        os.kill(os.getpid(), signal.SIGKILL)
+    """)
+    proc = subprocess.run([sys.executable, "-c", bench], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr
+    log = tmp_path / "run.partial" / ("can." + fmt)
+    frames: list[can.Message] = []
+    for _ in range(100):  # the CAN-log process finishes on its own, after its parent
+        try:
+            frames = list(can.LogReader(str(log)))
+        except Exception:  # noqa: BLE001 -- not closed yet: a BLF without its header
+            frames = []
+        if len(frames) == 4096:
+            break
+        time.sleep(0.05)
+    assert len(frames) == 4096
+    assert frames[-1].data[0] == 4095 % 256 and frames[-1].timestamp == pytest.approx(40.95, abs=1e-6)
+
+
 @pytest.fixture
 def full_disk(tmp_path):
     """A 64 KiB tmpfs: a real file system that fills up (needs root, as CI has)."""
@@ -178,3 +208,12 @@ def test_a_full_disk_is_a_record_error_and_the_partial_record_stays(full_disk):
         rec.finish({"verdict": "pass"}, {}, {})
     assert (full_disk / "run.partial" / "signals.csv").exists()
     assert not (full_disk / "run").exists()  # never published as complete
+
+
+def test_a_can_log_that_fills_the_disk_is_a_record_error(full_disk):
+    """The CAN-log process's own error, not the broken pipe its parent's thread saw."""
+    rec = RunRecorder(full_disk / "run", ("t_s",), "log")
+    for k in range(20_000):  # about 700 kB of candump lines
+        rec.can(can.Message(timestamp=k * 0.01, arbitration_id=0xB0, is_extended_id=False, data=bytes(8)))
+    with pytest.raises(RecordError, match="can.log: No space left"):
+        rec.finish({"verdict": "pass"}, {}, {})
