@@ -377,15 +377,15 @@ def _companions_below(priority: int) -> list[str]:
     beside six busy processes a 10 s run's latest wake-up was 7.9-8.0 ms late, 2.1-4.1 ms with this). One
     step below, only the loop preempts them. Threads started later inherit their starter's policy."""
     warnings = []
-    me = threading.get_ident()
+    below, me = max(1, priority - 1), threading.get_ident()
     for t in threading.enumerate():
         if t.ident == me or t.native_id is None or not t.is_alive():
             continue
         try:
-            os.sched_setscheduler(t.native_id, os.SCHED_FIFO, os.sched_param(max(1, priority - 1)))
+            os.sched_setscheduler(t.native_id, os.SCHED_FIFO, os.sched_param(below))
         except OSError as e:
             if t.is_alive():  # one that ended meanwhile needs nothing
-                warnings.append(f"SCHED_FIFO {max(1, priority - 1)} for thread {t.name} not applied: {e}")
+                warnings.append(f"SCHED_FIFO {below} for thread {t.name} not applied: {e}")
     return warnings
 
 

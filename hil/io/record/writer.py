@@ -120,19 +120,9 @@ class RunRecorder:
         self._closed = False
         (self.partial / SIGNALS_CSV).write_text(",".join(self.columns) + "\n", encoding="utf-8")
         self._pack = struct.Struct(f"{len(self.columns)}d").pack
-        self._text = subprocess.Popen(
-            [sys.executable, "-I", "-S", "-c", _ROW_TEXT, str(self.partial / SIGNALS_CSV), str(len(self.columns))],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE,
-        )
+        self._text = _start("-S", "-c", _ROW_TEXT, str(self.partial / SIGNALS_CSV), str(len(self.columns)))
         self._can_name = CAN_LOG[can_log]
-        self._can = subprocess.Popen(
-            [sys.executable, "-I", "-c", _CAN_LOG, _HIL_ROOT, str(self.partial / self._can_name)],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE,
-        )
+        self._can = _start("-c", _CAN_LOG, _HIL_ROOT, str(self.partial / self._can_name))
         self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._write, name="hil-record", daemon=True)
         self._thread.start()
@@ -192,7 +182,7 @@ class RunRecorder:
     # -- the writer thread -----------------------------------------------------------------------------
 
     def _write(self) -> None:
-        get = self._queue.get
+        get, pack, fields = self._queue.get, self._pack, canlog.fields
         try:
             while True:
                 batch = get()
@@ -200,11 +190,9 @@ class RunRecorder:
                     return
                 kind, items = batch
                 if kind == _FRAMES:
-                    fields = canlog.fields
                     pickle.dump([fields(m) for m in items], self._can.stdin, pickle.HIGHEST_PROTOCOL)  # type: ignore[arg-type]
                     self.frames += len(items)
                 else:
-                    pack = self._pack
                     self._text.stdin.write(b"".join([pack(*row) for row in items]))  # type: ignore[union-attr]
                     self.rows += len(items)
         except BaseException as e:  # the loop must not die of a full disk; finish() reports it
@@ -284,6 +272,13 @@ class RunRecorder:
     @property
     def can_log_name(self) -> str:
         return self._can_name
+
+
+def _start(*args: str) -> subprocess.Popen[bytes]:
+    """One of a record's processes: this Python, isolated (-I), fed through its stdin, its errors on stderr."""
+    return subprocess.Popen(
+        [sys.executable, "-I", *args], stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    )
 
 
 def _end(proc: subprocess.Popen[bytes], what: str) -> OSError | None:
