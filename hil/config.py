@@ -75,6 +75,17 @@ class BcuConfig:
         default="closed",
         optional=True,
     )
+    spin_s: float = param(
+        "lockstep: the bench and a spawned BCU poll for each other's next frame this long before they block "
+        "(not on a single CPU, where the other could not run meanwhile)",
+        ge=0,
+        within=(0, 0.01),
+        unit="s",
+        why="0: block at once; a blocked process is woken tens of us after its frame on a VM, and a lockstep "
+        "peer answers within a few hundred us; past a CAN cycle it only burns CPU",
+        default=0.00015,
+        optional=True,
+    )
 
     def __post_init__(self) -> None:
         require(self.algorithm in ("I", "II"), "algorithm", f"must be I or II, got {shown(self.algorithm)}")

@@ -49,7 +49,9 @@ class Port(Protocol):
 
     def reader(self, items: Iterable[tuple[str, str]]) -> Callable[[], tuple[Any, ...] | None]: ...
 
-    def receive(self, now_s: float, timeout_s: float = 0.0, until: str | None = None) -> list[Any]: ...
+    def receive(
+        self, now_s: float, timeout_s: float = 0.0, until: str | None = None, spin_s: float = 0.0
+    ) -> list[Any]: ...
 
     def send_fields(
         self, name: str, fields: Mapping[str, Any], counter: int | None = None, timestamp: float = 0.0
@@ -173,15 +175,16 @@ class BcuNode(Generic[PortT]):
             "fault_count": min(255, sup.episodes),
         }
 
-    def lockstep_cycle(self, cycle: int, wait_s: float = 0.0, timer: bool = False) -> bool:
+    def lockstep_cycle(self, cycle: int, wait_s: float = 0.0, timer: bool = False, spin_s: float = 0.0) -> bool:
         """Answer one bench cycle: take its frames up to the arrival of BENCH_Sensor, good or bad
         (waiting up to wait_s), reply with BCU_BrakeCmd (and BCU_Status every status_every cycles).
         Supervision runs on the bench's cycle count, so a lockstep run is independent of wall time.
         False: no sensor frame came, and nothing was sent; with `timer` (the bench runs this cycle
-        itself, so it happened whether or not a frame came) the BCU decides and sends anyway."""
+        itself, so it happened whether or not a frame came) the BCU decides and sends anyway. spin_s: each
+        wait for a frame polls this long before it blocks (CanPort.receive)."""
         now = cycle * self.bench_cycle_s
         before = self.port.arrivals.get(CYCLE_INPUT, 0)
-        self.port.receive(now, timeout_s=wait_s, until=CYCLE_INPUT)
+        self.port.receive(now, timeout_s=wait_s, until=CYCLE_INPUT, spin_s=spin_s)
         if not timer and self.port.arrivals.get(CYCLE_INPUT, 0) == before:
             return False
         self.port.send_fields(COMMAND, self.command_fields(self.decide(now)))

@@ -556,6 +556,21 @@ def report(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _spin_s(given: float | None, configured: float | None) -> float:
+    """The lockstep BCU's poll: --spin-s within BcuConfig.spin_s's range, else the bench config's, else its default."""
+    import dataclasses
+
+    from hil.config import BcuConfig
+
+    field = next(f for f in dataclasses.fields(BcuConfig) if f.name == "spin_s")
+    if given is None:
+        return configured if configured is not None else float(field.default)  # type: ignore[arg-type]
+    lo, hi = field.metadata["within"]
+    if not lo <= given <= hi:
+        raise UsageError(f"--spin-s {given:g}: must be within {lo:g} to {hi:g} s ({field.metadata['why']})")
+    return given
+
+
 def bcu(args: argparse.Namespace) -> int:
     import logging
 
@@ -575,6 +590,7 @@ def bcu(args: argparse.Namespace) -> int:
     timeout_cycles = (
         args.timeout_cycles if args.timeout_cycles is not None else (bench.bcu.timeout_cycles if bench else 5.0)
     )
+    spin_s = _spin_s(args.spin_s, bench.bcu.spin_s if bench else None)
     if not timeout_cycles > 1:
         raise UsageError(
             f"--timeout-cycles {timeout_cycles:g}: must exceed 1 (cycle times without a valid frame "
@@ -595,7 +611,10 @@ def bcu(args: argparse.Namespace) -> int:
         settings.describe(),
     )
     try:
-        (links.serve_lockstep if args.lockstep else links.serve_realtime)(node, STOP)
+        if args.lockstep:
+            links.serve_lockstep(node, STOP, spin_s=spin_s)
+        else:
+            links.serve_realtime(node, STOP)
     finally:
         port.close()
         log.info(

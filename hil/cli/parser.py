@@ -143,6 +143,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bcu.add_argument("--timeout-cycles", type=float, help="input timeout in cycle times of each frame (default: 5)")
     bcu.add_argument(
+        "--spin-s",
+        type=float,
+        metavar="S",
+        help="with --lockstep: poll for the bench's next frame this long before blocking (default: 0.00015; "
+        "0 on a single CPU)",
+    )
+    bcu.add_argument(
         "--parent-pid",
         type=int,
         metavar="PID",

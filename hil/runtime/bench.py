@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -453,16 +454,18 @@ class BenchCore:
 
     # -- the CAN cycle -------------------------------------------------------------------------------
 
-    def cycle(self, now_s: float, reply_timeout_s: float | None = None, peer: Peer | None = None) -> bool:
+    def cycle(
+        self, now_s: float, reply_timeout_s: float | None = None, peer: Peer | None = None, spin_s: float = 0.0
+    ) -> bool:
         """One CAN cycle at `now_s`: write, (the embedded lockstep BCU's cycle), read, update. With
-        reply_timeout_s (lockstep) read waits for the BCU's answer to this cycle's sensor frame; False
-        if it did not come in time (and nothing is updated)."""
+        reply_timeout_s (lockstep) read waits for the BCU's answer to this cycle's sensor frame, polling
+        for spin_s of it before it blocks; False if it did not come in time (and nothing is updated)."""
         counter = self.write()
         if peer is not None:
             peer()
         if reply_timeout_s is None or counter is None:  # realtime, or a dropped sensor frame: nothing to await
             self.read(now_s)
-        elif not self.read(now_s, counter, reply_timeout_s):
+        elif not self.read(now_s, counter, reply_timeout_s, spin_s):
             return False
         self.update(now_s)
         return True
@@ -508,7 +511,7 @@ class BenchCore:
     def _sensor_fields(self, s: PlantState) -> dict[str, Any]:
         return {"master_cylinder_bar": self.reading}
 
-    def read(self, now_s: float, echo: int | None = None, timeout_s: float = 0.0) -> bool:
+    def read(self, now_s: float, echo: int | None = None, timeout_s: float = 0.0, spin_s: float = 0.0) -> bool:
         """The BCU's frames waiting on the bus (up to timeout_s for the first), decoded and supervised.
         With `echo` (lockstep), wait up to timeout_s for the BCU_BrakeCmd that answers the sensor frame
         with that alive counter; returns whether it came."""
@@ -523,7 +526,7 @@ class BenchCore:
             if remaining <= 0.0:
                 return False
             before = arrivals.get("BCU_BrakeCmd", 0)
-            port.receive(now_s, timeout_s=remaining, until="BCU_BrakeCmd")
+            port.receive(now_s, timeout_s=remaining, until="BCU_BrakeCmd", spin_s=spin_s)
             if arrivals.get("BCU_BrakeCmd", 0) > before:
                 # the answer is its arrival, whatever a fault did to it (supervision judges the content);
                 # its echo is read off the raw bytes, a frame too short to hold it answers this cycle
@@ -590,6 +593,20 @@ class BenchCore:
 
     def record_row(self) -> tuple[float, ...]:
         return schema.row(self)
+
+
+def preload(plant: str, faults: bool) -> None:
+    """Where a run will step the compiled plant (BenchCore._compiled), import numba and load the kernel on a
+    thread of its own now: half a second that overlaps the run's other set-up (the channel check, the BCU's
+    start) instead of adding to it; BenchCore waits for it."""
+    if plant == "compiled" and not faults:
+        threading.Thread(target=_load_kernel, name="hil-plant-load", daemon=True).start()
+
+
+def _load_kernel() -> None:
+    from hil.runtime import compiled
+
+    compiled.kernel()
 
 
 def _bench_sends(message: str) -> bool:

@@ -15,6 +15,7 @@ from __future__ import annotations
 import logging
 import math
 import os
+import threading
 from collections.abc import Callable
 from typing import Any
 
@@ -982,12 +983,18 @@ def steps(n, st, c, noise, sched, brake_trace, accel_trace, pressure_trace):
 
 _kernel: Kernel | None = None
 _why_not: str | None = None
+_loading = threading.Lock()  # a run's set-up may load it on a thread of its own (hil.runtime.bench.preload)
 
 
 def kernel() -> Kernel | None:
     """The compiled steps, compiled (or loaded from numba's cache) at the first call, before any loop runs;
     None where they cannot be had, with the reason logged once: the run then steps the pure-Python
     reference. HIL_PLANT=reference in the environment asks for the reference."""
+    with _loading:
+        return _load()
+
+
+def _load() -> Kernel | None:
     global _kernel, _why_not
     if _kernel is not None or _why_not is not None:
         return _kernel

@@ -33,13 +33,13 @@ from hil.io.can.codec import Codec
 from hil.io.can.port import CanPort
 from hil.runtime.bench import CYCLE_MESSAGE, INPUTS, MONITORED, Peer
 from hil.runtime.faults import Hook
-from hil.runtime.loop import Ticker, lockstep_collector
+from hil.runtime.loop import Ticker, lockstep_collector, lockstep_spin
 from hil.units import RPM, kw_to_w
 
 log = logging.getLogger("hil.links")
 _embedded_ids = itertools.count()
 NO_BENCH_WARNING_S = 5.0
-LOCKSTEP_WAIT_S = 0.5  # a lockstep BCU checks for a stop this often while the bench is idle
+LOCKSTEP_WAIT_S = 0.05  # a lockstep BCU checks for a stop this often while the bench is idle (and at its end)
 
 
 @dataclass
@@ -134,12 +134,16 @@ def serve_realtime(node: BcuNode[CanPort], stop: threading.Event) -> None:
         port.stop_cyclic()
 
 
-def serve_lockstep(node: BcuNode[CanPort], stop: threading.Event, wait_s: float = LOCKSTEP_WAIT_S) -> None:
-    """Answer each bench cycle at once, until stop (the bench idle or gone: nothing to answer)."""
+def serve_lockstep(
+    node: BcuNode[CanPort], stop: threading.Event, wait_s: float = LOCKSTEP_WAIT_S, spin_s: float = 0.0
+) -> None:
+    """Answer each bench cycle at once, until stop (the bench idle or gone: nothing to answer); each wait
+    for a frame polls for spin_s first where this process has more than one CPU (lockstep_spin)."""
     cycle = 0
+    spin = lockstep_spin(spin_s)
     with lockstep_collector():  # the bench's lockstep loop's collector (hil/runtime/loop.py)
         while not stop.is_set():
-            if node.lockstep_cycle(cycle, wait_s):
+            if node.lockstep_cycle(cycle, wait_s, spin_s=spin):
                 cycle += 1
 
 
@@ -151,9 +155,10 @@ def bcu_argv(
     lockstep: bool,
     blending: str,
     parent_pid: int | None = None,
+    spin_s: float | None = None,
 ) -> list[str]:
     """The command line of `hil-bench bcu` on the bench's bus; with parent_pid (the bench's own pid),
-    the BCU stops when that process is gone (watch_parent)."""
+    the BCU stops when that process is gone (watch_parent); spin_s: its lockstep poll (BcuConfig.spin_s)."""
     cmd = [
         sys.executable,
         "-m",
@@ -178,6 +183,8 @@ def bcu_argv(
         cmd += ["--bus-option", f"{k}={v}"]
     if lockstep:
         cmd.append("--lockstep")
+        if spin_s is not None:
+            cmd += ["--spin-s", str(spin_s)]
     if parent_pid is not None:
         cmd += ["--parent-pid", str(parent_pid)]
     return cmd
@@ -440,6 +447,7 @@ def _spawned(r: LinkRequest) -> BcuLink:
         r.clock == "lockstep",
         r.blending,
         os.getpid(),  # it stops when this process is gone (watch_parent)
+        r.bench.bcu.spin_s,
     )
     bcu = SpawnedBcu(cmd, r.bench.realtime.cpu)
     log.info("spawned BCU, pid %d: %s", bcu.proc.pid, " ".join(cmd))

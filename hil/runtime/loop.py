@@ -291,6 +291,16 @@ def lockstep_collector() -> Iterator[None]:
                 gc.unfreeze()
 
 
+def lockstep_spin(spin_s: float) -> float:
+    """The poll before each lockstep wait blocks (BcuConfig.spin_s), or 0 where this process may run on one
+    CPU only: there the peer it waits for cannot run while it spins."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # not Linux
+        cpus = os.cpu_count() or 1
+    return spin_s if cpus > 1 else 0.0
+
+
 def run_lockstep(
     core: BenchCore,
     steps: int,
@@ -299,11 +309,13 @@ def run_lockstep(
     record_every: int = 10,
     stop: threading.Event | None = None,
     peer: Peer | None = None,
+    spin_s: float = 0.0,
 ) -> Timing:
-    """As fast as possible; each CAN cycle waits for the BCU's answer to that cycle's sensor frame."""
+    """As fast as possible; each CAN cycle waits for the BCU's answer to that cycle's sensor frame, polling
+    for spin_s of it before it blocks where this process has more than one CPU (lockstep_spin)."""
     timing = Timing("lockstep")
     with lockstep_collector():
-        _lockstep(core, steps, reply_timeout_s, timing, record, record_every, stop, peer)
+        _lockstep(core, steps, reply_timeout_s, timing, record, record_every, stop, peer, lockstep_spin(spin_s))
     return timing
 
 
@@ -316,6 +328,7 @@ def _lockstep(
     record_every: int,
     stop: threading.Event | None,
     peer: Peer | None,
+    spin_s: float,
 ) -> None:
     n = core.steps_per_cycle
     wall0 = time.perf_counter()
@@ -325,7 +338,7 @@ def _lockstep(
             break
         if k % n == 0:
             now = core.t
-            if not core.cycle(now, reply_timeout_s, peer):
+            if not core.cycle(now, reply_timeout_s, peer, spin_s):
                 raise BcuNoReply(
                     f"the BCU did not answer CAN cycle {core.cycles - 1} (t = {now:.2f} s) within {reply_timeout_s:g} s"
                 )

@@ -20,7 +20,7 @@ from hil.io.can.port import CanPort
 from hil.io.record.schema import COLUMNS
 from hil.io.record.writer import RecordError, RunRecorder, read_signal_arrays
 from hil.runtime import links, loop
-from hil.runtime.bench import BenchCore
+from hil.runtime.bench import BenchCore, preload
 from hil.runtime.faults import Hook
 from hil.runtime.plan import plan
 from hil.runtime.summary import judge, scenario_rows, summarize
@@ -150,6 +150,7 @@ def run(
     verdict.
     """
     p = plan(bench, scenario, scenario_dir)  # read and checked before the record directory exists
+    preload(bench.plant, bool(scenario and scenario.faults))
     vehicle_path, algorithm, soc, steps = p.vehicle_path, p.algorithm, p.soc_pct, p.steps
     codec = Codec()
     recorder = RunRecorder(
@@ -227,6 +228,7 @@ def run(
                             bench.record.decimation,
                             scenario_stop,
                             bcu.peer,
+                            bench.bcu.spin_s,
                         )
                     else:
                         config["realtime_warnings"] = loop.prepare_realtime(bench.realtime)

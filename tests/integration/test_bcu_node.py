@@ -166,13 +166,14 @@ def test_bad_input_drives_failsafe_and_recovers(realtime_pair, kind):
     assert node.mode == 1 and node.stats.cycles > cycles
 
 
-def test_lockstep_answers_each_cycle_with_its_counter(car10):
+@pytest.mark.parametrize("spin_s", [0.0, 0.00015], ids=["blocking", "polling"])  # bcu.spin_s: off, default
+def test_lockstep_answers_each_cycle_with_its_counter(car10, spin_s):
     channel = f"bcu-lock-{os.getpid()}-{next(_channels)}"
     node = BcuNode(
         CanPort(open_bus(BusSettings("virtual", channel)), CODEC, INPUTS, "BCU"), car10.regen, geometry(car10), "II"
     )
     stop = threading.Event()
-    thread = threading.Thread(target=serve_lockstep, args=(node, stop), daemon=True)
+    thread = threading.Thread(target=serve_lockstep, args=(node, stop), kwargs={"spin_s": spin_s}, daemon=True)
     thread.start()
     bench = Bench(open_bus(BusSettings("virtual", channel)))
     try:
@@ -180,7 +181,7 @@ def test_lockstep_answers_each_cycle_with_its_counter(car10):
         cycles = 40  # recovery, then the regen's rise to its 25 N m at 1 N m per 10 ms cycle (regen_rise_nm_s)
         for k in range(cycles):
             bench.cycle()
-            got = bench.port.receive(k * 0.01, timeout_s=WAIT_S, until="BCU_BrakeCmd")
+            got = bench.port.receive(k * 0.01, timeout_s=WAIT_S, until="BCU_BrakeCmd", spin_s=spin_s)
             cmd = [d for d in got if d.name == "BCU_BrakeCmd"]
             assert cmd, f"no reply to cycle {k}"
             echoes.append(int(cmd[-1].values["EchoCounter"]))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -56,7 +57,7 @@ def open_bus(settings: BusSettings) -> can.BusABC:
             f"{', '.join(known_interfaces())}, or 'auto' for python-can's own configuration)"
         )
     try:
-        if settings.interface == "udp_multicast":  # python-can's, without the echo of its own frames
+        if settings.interface == "udp_multicast" and sys.platform == "linux":  # python-can's, without its echo
             from hil.io.can.udp import EchoFreeUdpMulticastBus
 
             # as can.Bus(ignore_config=True) makes python-can's own

@@ -4,6 +4,7 @@ values cross it as named fields of the signal map (hil/io/can/signals.py)."""
 from __future__ import annotations
 
 import logging
+import time
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
@@ -16,6 +17,16 @@ from hil.io.can.signals import MessageMap, SignalMap
 from hil.io.can.supervision import Supervisor
 
 _new_message = can.Message.__new__
+
+
+def _spin_then_recv(recv: Callable[[float], can.Message | None], spin_s: float, timeout_s: float) -> can.Message | None:
+    """recv(timeout_s), but polling recv(0) for the first spin_s of it."""
+    spin = min(spin_s, timeout_s)
+    end = time.perf_counter() + spin
+    while (msg := recv(0.0)) is None:
+        if time.perf_counter() >= end:
+            return recv(timeout_s - spin)
+    return msg
 
 
 class _Tx:
@@ -245,7 +256,9 @@ class CanPort:
             task.stop()
         self._cyclic.clear()
 
-    def receive(self, now_s: float, timeout_s: float = 0.0, until: str | None = None) -> list[Decoded]:
+    def receive(
+        self, now_s: float, timeout_s: float = 0.0, until: str | None = None, spin_s: float = 0.0
+    ) -> list[Decoded]:
         """Take every frame waiting on the bus (blocking up to timeout_s for the first one), decode and
         supervise the inputs, keep the newest usable one of each (and the newest decodable frame of
         each monitored message); other nodes' frames and our own echo are ignored. Returns the usable
@@ -261,7 +274,11 @@ class CanPort:
         With `until` (lockstep), wait up to timeout_s for each next frame and return as soon as a
         frame of that message has arrived, whatever its validity (bad CRC, length, counter or range,
         dropped or held by an rx fault): in a lockstep cycle the answer to the cycle is its arrival,
-        and supervision judges its content. Whether it was usable is whether it is in the returned list."""
+        and supervision judges its content. Whether it was usable is whether it is in the returned list.
+
+        With `spin_s`, each wait for a frame first polls the bus without blocking for up to spin_s (of
+        timeout_s): a lockstep peer's answer comes within a few hundred us, sooner than a blocked
+        process is woken for it on a VM."""
         got: list[Decoded] = []
         wait = timeout_s
         faults = self.faults
@@ -274,7 +291,7 @@ class CanPort:
         if faults.held_rx:
             self._release(now_s, got)
         while True:
-            msg = recv(wait)
+            msg = recv(wait) if not spin_s or wait <= 0.0 else _spin_then_recv(recv, spin_s, wait)
             if msg is None:
                 break
             wait = 0.0 if until is None else timeout_s

@@ -1,27 +1,46 @@
-"""python-can's `udp_multicast` interface without its own frames' echo.
+"""python-can's `udp_multicast` interface without its own frames' echo, and with a lean receive.
 
 Every socket in the multicast group gets every datagram sent to it, its sender's own included (the
-loopback that carries the frames to the other processes on the host carries them back too), and
-python-can's bus unpacks each into a can.Message for the caller to ignore: a lockstep cycle's five
-bench frames came back to the bench and the BCU's command to the BCU, half of all frames received and
-about a third of a cross-process cycle's CPU time. This bus remembers the datagrams it sent and drops
-their echo as it arrives, before it is unpacked; everything else is python-can's: the socket, the
-msgpack wire format (other udp_multicast nodes, python-can's own, read these frames as before), the
-timestamps. hil.io.can.bus.open_bus opens it for the interface name `udp_multicast`.
+loopback that carries the frames to the other processes on the host carries them back too): a lockstep
+cycle's bench frames came back to the bench and the BCU's command to the BCU, half of all datagrams
+received. This bus sends from a socket of its own, outside the group, and a socket filter (classic BPF,
+Linux) drops the datagrams from that socket's port in the kernel, before they are queued, woken for or
+read. Its receive takes a waiting datagram without select() first, and skips BusABC.recv's filter loop
+while no filter is set: on a cross-process cycle these were half the BCU's time.
+
+Everything else is python-can's: the group socket, the msgpack wire format (other udp_multicast nodes,
+python-can's own, read these frames and send to this bus as before), the kernel timestamps, the errors.
+hil.io.can.bus.open_bus opens it for the interface name `udp_multicast` on Linux.
 """
 
 from __future__ import annotations
 
-import time
-from collections import deque
+import ctypes
+import select
+import socket
+import struct
 
 import can
 from can.interfaces.udp_multicast import UdpMulticastBus
+from can.interfaces.udp_multicast.bus import SO_TIMESTAMPNS
 from can.interfaces.udp_multicast.utils import pack_message, unpack_message
 
-# datagrams sent whose echo is due: loopback delivers them in the order sent, a few at a time; one lost
-# in a full receive buffer falls out of this window and is never waited for
-ECHO_WINDOW = 64
+SO_ATTACH_FILTER = 26  # linux/asm-generic/socket.h; not in Python's socket module
+_TIMESPEC = struct.Struct("@ll")
+_NO_WAIT = socket.MSG_DONTWAIT
+
+
+def _drop_from_port(sock: socket.socket, port: int) -> None:
+    """Attach a socket filter to `sock` that drops every datagram whose UDP source port is `port`. A UDP
+    socket's filter sees the datagram from its UDP header on: offset 0 is the source port."""
+    program = (
+        (0x28, 0, 0, 0),  # ldh [0]: the source port
+        (0x15, 0, 1, port),  # jeq #port: next, else skip one
+        (0x06, 0, 0, 0),  # ret #0: drop
+        (0x06, 0, 0, 0xFFFFFFFF),  # ret #-1: keep all of it
+    )
+    code = ctypes.create_string_buffer(b"".join(struct.pack("HBBI", *op) for op in program))
+    sock.setsockopt(socket.SOL_SOCKET, SO_ATTACH_FILTER, struct.pack("HL", len(program), ctypes.addressof(code)))
 
 
 class EchoFreeUdpMulticastBus(UdpMulticastBus):
@@ -29,33 +48,80 @@ class EchoFreeUdpMulticastBus(UdpMulticastBus):
 
     def __init__(self, *args: object, **kwargs: object) -> None:
         super().__init__(*args, **kwargs)  # type: ignore[arg-type]
-        self._echoes: deque[bytes] = deque(maxlen=ECHO_WINDOW)
+        group = self._multicast
+        if not group.timestamp_nanosecond:
+            raise can.CanInitializationError("udp_multicast: the socket gives no SO_TIMESTAMPNS timestamps")
+        self._rx = group._socket
+        family = self._rx.family
+        self._tx = tx = socket.socket(family, socket.SOCK_DGRAM)
+        try:
+            ttl = struct.pack("@I", group.hop_limit)
+            if family == socket.AF_INET:
+                tx.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, ttl)
+                tx.bind(("", 0))
+            else:
+                tx.setsockopt(socket.IPPROTO_IPV6, socket.IPV6_MULTICAST_HOPS, ttl)
+                tx.bind(("::", 0))
+            _drop_from_port(self._rx, tx.getsockname()[1])
+        except OSError as e:
+            tx.close()
+            group.shutdown()
+            raise can.CanInitializationError(f"udp_multicast: could not set up the sending socket: {e}") from e
+        self._dest = group._send_destination
+        self._max = group.max_buffer
+        self._ancillary = group.received_ancillary_buffer_size
+        self._tx_timeout: float | None = None
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         if msg.is_fd and self._can_protocol is not can.CanProtocol.CAN_FD:
             raise can.CanOperationError("cannot send FD message over bus with CAN FD disabled")
         data = pack_message(msg)
-        self._echoes.append(data)  # before sending: the echo can come back before send() returns
-        self._multicast.send(data, timeout)
+        if timeout != self._tx_timeout:  # as python-can's: the timeout is the socket's
+            self._tx_timeout = timeout
+            self._tx.settimeout(timeout)
+        try:
+            if self._tx.sendto(data, self._dest) < len(data):
+                raise can.CanTimeoutError()
+        except TimeoutError:
+            raise can.CanTimeoutError() from None
+        except OSError as e:
+            raise can.CanOperationError("failed to send via socket") from e
+
+    def recv(self, timeout: float | None = None) -> can.Message | None:
+        if self._filters:  # python-can's filter loop only where it has work
+            return super().recv(timeout)
+        return self._recv_internal(timeout)[0]
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
-        end = None if timeout is None else time.monotonic() + timeout
-        echoes = self._echoes
+        rx = self._rx
         while True:
-            result = self._multicast.recv(timeout)
-            if not result:
-                return None, False
-            data, _, timestamp = result
-            if echoes and (data == echoes[0] or data in echoes):
-                while echoes.popleft() != data:  # those sent before it were lost: their echo will not come
-                    pass
-                if end is not None:
-                    timeout = max(0.0, end - time.monotonic())
-                continue
+            try:  # a datagram already waiting needs no select()
+                data, ancillary, _, _ = rx.recvmsg(self._max, self._ancillary, _NO_WAIT)
+            except BlockingIOError:
+                if timeout == 0.0:
+                    return None, False
+                try:
+                    if not select.select((rx,), (), (), timeout)[0]:
+                        return None, False
+                    data, ancillary, _, _ = rx.recvmsg(self._max, self._ancillary, _NO_WAIT)
+                except BlockingIOError:  # taken by another reader of the socket in between
+                    continue
+                except OSError as e:
+                    raise can.CanOperationError(f"Failed to wait for IP/UDP socket: {e}") from e
+            except OSError as e:
+                raise can.CanOperationError(f"Failed to receive from IP/UDP socket: {e}") from e
+            # the kernel's receive timestamp, as python-can's bus reads it
+            if len(ancillary) != 1 or ancillary[0][0] != socket.SOL_SOCKET or ancillary[0][1] != SO_TIMESTAMPNS:
+                raise can.CanOperationError("received control message type that was not requested")
+            seconds, nanoseconds = _TIMESPEC.unpack(ancillary[0][2])
             try:
-                msg = unpack_message(data, replace={"timestamp": timestamp}, check=True)
+                msg = unpack_message(data, replace={"timestamp": seconds + nanoseconds * 1.0e-9}, check=True)
             except Exception as e:  # noqa: BLE001 -- python-can's own wrapping of a bad datagram
                 raise can.CanOperationError("could not unpack received message") from e
             if msg.is_fd and self._can_protocol is not can.CanProtocol.CAN_FD:
                 continue
             return msg, False
+
+    def shutdown(self) -> None:
+        super().shutdown()
+        self._tx.close()

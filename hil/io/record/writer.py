@@ -124,6 +124,8 @@ class RunRecorder:
         self._can_name = CAN_LOG[can_log]
         self._can = _start("-c", _CAN_LOG, _HIL_ROOT, str(self.partial / self._can_name))
         self._error: BaseException | None = None
+        # lockstep: the two processes use only the CPU time the bench and its BCU leave, until they fall behind
+        self._yielding = wait and _yield_cpu(self._text, self._can)
         self._thread = threading.Thread(target=self._write, name="hil-record", daemon=True)
         self._thread.start()
 
@@ -172,6 +174,12 @@ class RunRecorder:
 
     def _hand_over(self, batch: tuple[int, list[Any]]) -> None:
         if self._wait:  # the writer drains the queue even after an error (_write), so this cannot hang
+            if self._yielding:
+                try:
+                    self._queue.put(batch, timeout=STARVED_S)
+                    return
+                except queue.Full:  # other work leaves them no CPU time: from now on, their full share
+                    self._take_cpu_back()
             self._queue.put(batch)
             return
         try:
@@ -211,6 +219,8 @@ class RunRecorder:
         self._rows, self._frames = [], []
         self._queue.put(_STOP)
         self._thread.join()
+        if self._yielding:  # what they have left to write is now all that runs
+            self._take_cpu_back()
         text, frames = _end(self._text, "row-text"), _end(self._can, "CAN-log")
         self._error = text or frames or self._error
 
@@ -272,6 +282,54 @@ class RunRecorder:
     @property
     def can_log_name(self) -> str:
         return self._can_name
+
+    def _take_cpu_back(self) -> None:
+        self._yielding = False
+        for proc in (self._text, self._can):
+            try:
+                os.sched_setscheduler(proc.pid, os.SCHED_OTHER, os.sched_param(0))
+            except OSError as e:  # gone already (its error is _end's to report)
+                log.debug("record process %d keeps SCHED_IDLE: %s", proc.pid, e)
+
+
+# A lockstep bench and its spawned BCU answer each other within tens of us, each sleeping in between. A record
+# process formatting a batch (25 ms of CPU for the rows of 1024 cycles) at normal priority holds its CPU past
+# their wake-ups, so the two take turns on the other CPU: measured on 2 CPUs, UDDS cross-process 34.5-38.9x
+# with the processes at normal priority, 41.3-42.9x at SCHED_IDLE, which a waking process always preempts
+# (and 46.7-50.5x with the lockstep poll, BcuConfig.spin_s, which gains nothing beside them at normal
+# priority). Only where
+# the bench may take that back (root, CAP_SYS_NICE or RLIMIT_NICE: leaving SCHED_IDLE is privileged). The loop
+# waits for them when its queue is full, which gives them the CPUs; if that wait lasts STARVED_S (other work
+# takes the CPUs), and for the last of their work, they get their full share.
+CAP_SYS_NICE = 23
+STARVED_S = 1.0
+
+
+def _may_take_back() -> bool:
+    try:
+        import resource  # POSIX only
+
+        soft = resource.getrlimit(resource.RLIMIT_NICE)[0]
+        if soft == resource.RLIM_INFINITY or soft >= 20:  # 20 - soft is the lowest nice value allowed
+            return True
+        with open("/proc/self/status", encoding="ascii") as f:
+            caps = next(line for line in f if line.startswith("CapEff:"))
+        return bool(int(caps.split()[1], 16) >> CAP_SYS_NICE & 1)
+    except (ImportError, OSError, StopIteration, ValueError, AttributeError):
+        return False
+
+
+def _yield_cpu(*procs: subprocess.Popen[bytes]) -> bool:
+    """The record's processes at SCHED_IDLE, where the bench may take that back; whether they are."""
+    if not hasattr(os, "SCHED_IDLE") or not _may_take_back():
+        return False
+    try:
+        for proc in procs:
+            os.sched_setscheduler(proc.pid, os.SCHED_IDLE, os.sched_param(0))
+    except OSError as e:  # one gone at once: its error is _end's to report
+        log.debug("record processes at normal priority: %s", e)
+        return False
+    return True
 
 
 def _start(*args: str) -> subprocess.Popen[bytes]:

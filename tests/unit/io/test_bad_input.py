@@ -422,3 +422,10 @@ def test_a_trace_value_beyond_its_physical_range_is_a_trace_error_naming_the_lin
     path.write_text(f"time_s,{column}\n0,0\n1,{value}\n")
     with pytest.raises(TraceError, match=rf"trace.csv: line 3: {column} .* must be within {limit}"):
         load_trace(path)
+
+
+@pytest.mark.parametrize("spin", ["-0.001", "0.5"])
+def test_a_bcu_lockstep_poll_out_of_range_exits_2_naming_the_option_and_its_range(tmp_path, spin):
+    result = _cli("bcu", "--interface", "virtual", "--channel", "x", "--lockstep", "--spin-s", spin, cwd=tmp_path)
+    line = _user_error(result, f"--spin-s {float(spin):g}: must be within 0 to 0.01 s")
+    assert "CAN cycle" in line  # why the range is what it is

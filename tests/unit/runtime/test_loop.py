@@ -5,6 +5,7 @@ its thread, and Timing's report. Real time is only ever checked with wide margin
 from __future__ import annotations
 
 import math
+import os
 import threading
 import time
 
@@ -333,3 +334,21 @@ go.set()
     if "not applied" in warnings:
         pytest.skip(f"SCHED_FIFO is not permitted here: {warnings}")
     assert (warnings, loop_thread, companion) == ("[]", "True 10", "True 9")
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs two CPUs to run on")
+def test_the_lockstep_poll_is_off_for_a_process_on_one_cpu():
+    """On one CPU the peer a lockstep wait polls for cannot run meanwhile: no poll there. In a process of its
+    own, whose affinity it sets."""
+    import subprocess
+    import sys
+
+    code = """
+import os
+from hil.runtime.loop import lockstep_spin
+print(lockstep_spin(0.00015))
+os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+print(lockstep_spin(0.00015))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    assert out.stdout.split() == ["0.00015", "0.0"]

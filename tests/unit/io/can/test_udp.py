@@ -1,13 +1,16 @@
-"""hil/io/can/udp.py: udp_multicast without the echo of a bus's own frames, in a private namespace."""
+"""hil/io/can/udp.py: udp_multicast without the echo of a bus's own frames (dropped in the kernel by a
+socket filter), and its lean receive, in a private namespace."""
 
 from __future__ import annotations
 
+import socket
 import time
 
 import can
+import pytest
 
 from hil.io.can.bus import BusSettings, open_bus
-from hil.io.can.udp import ECHO_WINDOW, EchoFreeUdpMulticastBus
+from hil.io.can.udp import EchoFreeUdpMulticastBus
 from tests.support import netns as ns
 
 GROUP = "239.74.163.7"
@@ -71,22 +74,88 @@ def test_an_echo_in_the_queue_does_not_end_a_non_blocking_drain(netns: str) -> N
     assert [(m.arbitration_id, m.data[0]) for m in got] == [(0x200, 2)]
 
 
-def test_an_echo_that_never_comes_is_forgotten(netns: str) -> None:
-    # an echo lost (a full receive buffer) must not make the bus drop a later frame or grow without end
-    def run() -> tuple[int, list]:
+def test_a_nodes_own_frames_never_reach_its_socket(netns: str) -> None:
+    # the socket filter drops them before they are queued: nothing for recv() to skip, however many were sent
+    def run() -> tuple[int, bool, list]:
         a = open_bus(BusSettings("udp_multicast", GROUP))
         b = open_bus(BusSettings("udp_multicast", GROUP))
         try:
             assert isinstance(a, EchoFreeUdpMulticastBus)
-            for k in range(ECHO_WINDOW + 10):
-                a._echoes.append(b"never sent %d" % k)  # as if their datagrams had been lost
-            a.send(frame(3))
-            b.send(frame(4, 0x200))
-            return len(a._echoes), drain(a)
+            for k in range(200):  # within b's receive buffer (about 256 of these datagrams)
+                a.send(frame(k))
+            got_b = len(drain(b))
+            try:
+                a._rx.recv(4096, socket.MSG_DONTWAIT)
+                queued = True
+            except BlockingIOError:
+                queued = False
+            b.send(frame(7, 0x200))
+            return got_b, queued, drain(a)
         finally:
             a.shutdown()
             b.shutdown()
 
-    size, got = ns.call_inside(netns, run)
-    assert size == ECHO_WINDOW
-    assert [(m.arbitration_id, m.data[0]) for m in got] == [(0x200, 4)]
+    got_b, queued, at_a = ns.call_inside(netns, run)
+    assert got_b == 200
+    assert not queued  # not one of a's 200 datagrams in a's own socket
+    assert [(m.arbitration_id, m.data[0]) for m in at_a] == [(0x200, 7)]
+
+
+def test_frames_of_python_cans_own_bus_arrive_whole_with_the_kernels_timestamp(netns: str) -> None:
+    def run() -> tuple[list, float, float]:
+        ours = open_bus(BusSettings("udp_multicast", GROUP))
+        plain = can.Bus(interface="udp_multicast", channel=GROUP)
+        try:
+            sent = [
+                can.Message(arbitration_id=0x1ABCDE0, is_extended_id=True, data=b"\x01\x02\x03"),
+                can.Message(arbitration_id=0x7FF, is_extended_id=False, data=bytes(range(8))),
+                can.Message(arbitration_id=0x123, is_fd=True, bitrate_switch=True, data=bytes(range(64))),
+                can.Message(arbitration_id=0x42, is_remote_frame=True, dlc=4),
+            ]
+            before = time.time()
+            for m in sent:
+                plain.send(m)
+            got = drain(ours)
+            return [(s, g) for s, g in zip(sent, got, strict=True)], before, time.time()
+        finally:
+            ours.shutdown()
+            plain.shutdown()
+
+    pairs, before, after = ns.call_inside(netns, run)
+    for sent, got in pairs:
+        assert sent.equals(got, timestamp_delta=None)  # every field but the timestamp, as python-can compares
+        assert before <= got.timestamp <= after  # the kernel's receive time (SO_TIMESTAMPNS), as python-can's
+
+
+def test_receive_filters_still_apply(netns: str) -> None:
+    # with a filter set, recv() takes python-can's path: only matching frames, the rest skipped
+    def run() -> list:
+        a = open_bus(BusSettings("udp_multicast", GROUP))
+        b = open_bus(BusSettings("udp_multicast", GROUP))
+        try:
+            a.set_filters([{"can_id": 0x200, "can_mask": 0x7FF, "extended": False}])
+            for k in range(3):
+                b.send(frame(k, 0x100))
+                b.send(frame(k, 0x200))
+            return drain(a)
+        finally:
+            a.shutdown()
+            b.shutdown()
+
+    got = ns.call_inside(netns, run)
+    assert [(m.arbitration_id, m.data[0]) for m in got] == [(0x200, k) for k in range(3)]
+
+
+@pytest.mark.parametrize("timeout", [0.0, 0.05])
+def test_recv_returns_none_when_nothing_comes(netns: str, timeout: float) -> None:
+    def run() -> tuple[object, float]:
+        a = open_bus(BusSettings("udp_multicast", GROUP))
+        try:
+            t0 = time.monotonic()
+            return a.recv(timeout), time.monotonic() - t0
+        finally:
+            a.shutdown()
+
+    got, waited = ns.call_inside(netns, run)
+    assert got is None
+    assert waited >= timeout  # waited its timeout out, not less

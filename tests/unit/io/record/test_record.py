@@ -217,3 +217,45 @@ def test_a_can_log_that_fills_the_disk_is_a_record_error(full_disk):
         rec.can(can.Message(timestamp=k * 0.01, arbitration_id=0xB0, is_extended_id=False, data=bytes(8)))
     with pytest.raises(RecordError, match="can.log: No space left"):
         rec.finish({"verdict": "pass"}, {}, {})
+
+
+def policy(proc: subprocess.Popen) -> int:
+    return os.sched_getscheduler(proc.pid) & ~getattr(os, "SCHED_RESET_ON_FORK", 0)
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="leaving SCHED_IDLE needs root or CAP_SYS_NICE")
+def test_a_lockstep_records_processes_yield_the_cpu_and_a_realtime_ones_do_not(tmp_path):
+    lockstep = RunRecorder(tmp_path / "lockstep", ("t_s",), "log", wait=True)
+    realtime = RunRecorder(tmp_path / "realtime", ("t_s",), "log")
+    try:
+        assert [policy(p) for p in (lockstep._text, lockstep._can)] == [os.SCHED_IDLE] * 2
+        assert [policy(p) for p in (realtime._text, realtime._can)] == [os.SCHED_OTHER] * 2
+    finally:
+        lockstep.finish({}, {}, {})
+        realtime.finish({}, {}, {})
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="leaving SCHED_IDLE needs root or CAP_SYS_NICE")
+def test_a_lockstep_records_processes_left_no_cpu_get_their_share_and_lose_nothing(tmp_path):
+    """Other work taking the CPUs starves SCHED_IDLE processes: here the row-text process is stopped, so
+    the loop's queue stays full for STARVED_S; then both get normal priority, and every row is written."""
+    rec = RunRecorder(tmp_path / "run", ("t_s",), "log", 100, wait=True)
+    os.kill(rec._text.pid, signal.SIGSTOP)
+    seen: list[list[int]] = []
+
+    def resume() -> None:  # once the loop has waited STARVED_S and taken the CPU back, or after 10 s
+        end = time.monotonic() + 10.0
+        while time.monotonic() < end and policy(rec._text) == os.SCHED_IDLE:
+            time.sleep(0.05)
+        seen.append([policy(p) for p in (rec._text, rec._can)])
+        os.kill(rec._text.pid, signal.SIGCONT)
+
+    watcher = threading.Thread(target=resume)
+    watcher.start()
+    for k in range(PIPE_ROWS):
+        rec.row((float(k),))
+    rec.finish({}, {}, {})
+    watcher.join()
+    assert seen == [[os.SCHED_OTHER, os.SCHED_OTHER]]
+    t = read_signals(tmp_path / "run" / "signals.csv")["t_s"]
+    assert rec.dropped == 0 and list(t) == [float(k) for k in range(PIPE_ROWS)]
