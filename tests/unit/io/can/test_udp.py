@@ -8,9 +8,12 @@ import time
 
 import can
 import pytest
+from can.interfaces.udp_multicast.utils import pack_message
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hil.io.can.bus import BusSettings, open_bus
-from hil.io.can.udp import EchoFreeUdpMulticastBus
+from hil.io.can.udp import EchoFreeUdpMulticastBus, Packer
 from tests.support import netns as ns
 
 GROUP = "239.74.163.7"
@@ -159,3 +162,33 @@ def test_recv_returns_none_when_nothing_comes(netns: str, timeout: float) -> Non
     got, waited = ns.call_inside(netns, run)
     assert got is None
     assert waited >= timeout  # waited its timeout out, not less
+
+
+@st.composite
+def messages(draw: st.DrawFn) -> can.Message:
+    fd = draw(st.booleans())
+    extended = draw(st.booleans())
+    remote = not fd and draw(st.booleans())
+    data = b"" if remote else draw(st.binary(max_size=64 if fd else 8))
+    return can.Message(
+        timestamp=draw(st.floats(allow_nan=False) | st.integers(0, 2**40)),
+        arbitration_id=draw(st.integers(0, 0x1FFFFFFF if extended else 0x7FF)),
+        is_extended_id=extended,
+        is_remote_frame=remote,
+        is_error_frame=draw(st.booleans()),
+        channel=draw(st.none() | st.integers(0, 3) | st.text(max_size=5)),
+        dlc=draw(st.integers(0, 8)) if remote else None,
+        data=draw(st.sampled_from([bytes, bytearray]))(data),
+        is_fd=fd,
+        bitrate_switch=fd and draw(st.booleans()),
+        error_state_indicator=fd and draw(st.booleans()),
+    )
+
+
+@given(st.lists(messages(), min_size=1, max_size=20))
+@settings(max_examples=300, deadline=None)
+def test_the_packer_makes_python_cans_datagrams_to_the_byte(frames):
+    packer = Packer()
+    for msg in frames + frames:  # each shape's first frame, and the same again from the shape's parts
+        assert packer.pack(msg) == pack_message(msg)
+    assert None not in packer._shapes.values()  # every shape packed by its parts, none left to pack_message
