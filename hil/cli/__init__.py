@@ -3,14 +3,32 @@
 from __future__ import annotations
 
 import argparse
+import atexit
+import os
 import signal
 import sys
+from typing import NoReturn
 
 from hil.cli.commands import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_OK, STOP, STOPPABLE
 from hil.cli.parser import build_parser
 from hil.errors import HilError, one_line
 
-__all__ = ["build_parser", "main"]
+__all__ = ["build_parser", "console", "main"]
+
+
+def console() -> NoReturn:
+    """The hil-bench script (and python -m hil.cli): main(), then out without CPython's finalization."""
+    code = main()
+    # every file is closed and every child reaped by now, and the threads left are daemons: the atexit
+    # handlers run (logging's flush among them) and only the teardown of every module is skipped, which
+    # with the compiled plant (numba, LLVM) loaded took 0.3-0.5 s of each run's wall time
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a reader gone (BrokenPipeError), or closed
+            pass
+    atexit._run_exitfuncs()
+    os._exit(code)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,7 +1,5 @@
 """python -m hil.cli: the hil-bench command line."""
 
-import sys
+from hil.cli import console
 
-from hil.cli import main
-
-sys.exit(main())
+console()
