@@ -53,7 +53,7 @@ def _drop_from_port(sock: socket.socket, port: int) -> None:
 
 def _parts(msg: can.Message) -> tuple[bytes, bytes] | None:
     """What pack_message puts between a frame's timestamp and its data, and after its data; None for a
-    frame whose datagram is not laid out so (a timestamp or a data that is not a float or bytes)."""
+    frame whose datagram is not laid out so (its data neither bytes nor a bytearray)."""
     data = msg.data
     if type(data) not in (bytes, bytearray):
         return None
@@ -85,7 +85,7 @@ class Packer:
     frame's timestamp and data put in."""
 
     def __init__(self) -> None:
-        self._shapes: dict[tuple[object, ...], tuple[bytes, bytes] | None] = {}
+        self._shapes: dict[tuple[object, ...], tuple[bytes, bytes] | None] = {}  # None: pack_message packs it
 
     def pack(self, msg: can.Message) -> bytes:
         """pack_message(msg), byte for byte."""
@@ -102,8 +102,9 @@ class Packer:
             msg.bitrate_switch,
             msg.error_state_indicator,
         )
-        parts = self._shapes.get(shape)
-        if parts is None:
+        try:
+            parts = self._shapes[shape]
+        except KeyError:  # a shape's first frame
             parts = _parts(msg)
             if len(self._shapes) < SHAPES:
                 self._shapes[shape] = parts

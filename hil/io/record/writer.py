@@ -296,7 +296,7 @@ class RunRecorder:
 # process formatting a batch (25 ms of CPU for the rows of 1024 cycles) at normal priority holds its CPU past
 # their wake-ups, so the two take turns on the other CPU: measured on 2 CPUs, UDDS cross-process 34.5-38.9x
 # with the processes at normal priority, 41.3-42.9x at SCHED_IDLE, which a waking process always preempts
-# (and 46.7-50.5x with the lockstep poll, BcuConfig.spin_s, which gains nothing beside them at normal
+# (and 44.9-50.5x with the lockstep poll, BcuConfig.spin_s, which gains nothing beside them at normal
 # priority). Only where
 # the bench may take that back (root, CAP_SYS_NICE or RLIMIT_NICE: leaving SCHED_IDLE is privileged). The loop
 # waits for them when its queue is full, which gives them the CPUs; if that wait lasts STARVED_S (other work
