@@ -295,12 +295,11 @@ class RunRecorder:
 # A lockstep bench and its spawned BCU answer each other within tens of us, each sleeping in between. A record
 # process formatting a batch (25 ms of CPU for the rows of 1024 cycles) at normal priority holds its CPU past
 # their wake-ups, so the two take turns on the other CPU: measured on 2 CPUs, UDDS cross-process 34.5-38.9x
-# with the processes at normal priority, 41.3-42.9x at SCHED_IDLE, which a waking process always preempts
-# (and 44.9-50.5x with the lockstep poll, BcuConfig.spin_s, which gains nothing beside them at normal
-# priority). Only where
-# the bench may take that back (root, CAP_SYS_NICE or RLIMIT_NICE: leaving SCHED_IDLE is privileged). The loop
-# waits for them when its queue is full, which gives them the CPUs; if that wait lasts STARVED_S (other work
-# takes the CPUs), and for the last of their work, they get their full share.
+# with the processes at normal priority, 41.3-42.9x at SCHED_IDLE, which a waking process always preempts,
+# and 44.9-50.5x with the lockstep poll as well (BcuConfig.spin_s, which gains nothing beside them at normal
+# priority). Only where the bench may take that back (root, CAP_SYS_NICE or RLIMIT_NICE: leaving SCHED_IDLE is
+# privileged). The loop waits for them when its queue is full, which gives them the CPUs; if that wait lasts
+# STARVED_S (other work takes the CPUs), and for the last of their work, they get their full share.
 CAP_SYS_NICE = 23
 STARVED_S = 1.0
 
