@@ -455,12 +455,20 @@ class BenchCore:
     # -- the CAN cycle -------------------------------------------------------------------------------
 
     def cycle(
-        self, now_s: float, reply_timeout_s: float | None = None, peer: Peer | None = None, spin_s: float = 0.0
+        self,
+        now_s: float,
+        reply_timeout_s: float | None = None,
+        peer: Peer | None = None,
+        spin_s: float = 0.0,
+        meanwhile: Callable[[], None] | None = None,
     ) -> bool:
         """One CAN cycle at `now_s`: write, (the embedded lockstep BCU's cycle), read, update. With
         reply_timeout_s (lockstep) read waits for the BCU's answer to this cycle's sensor frame, polling
-        for spin_s of it before it blocks; False if it did not come in time (and nothing is updated)."""
+        for spin_s of it before it blocks; False if it did not come in time (and nothing is updated).
+        meanwhile: called once the frames are out, before the answer is read (the state is as written)."""
         counter = self.write()
+        if meanwhile is not None:
+            meanwhile()
         if peer is not None:
             peer()
         if reply_timeout_s is None or counter is None:  # realtime, or a dropped sensor frame: nothing to await

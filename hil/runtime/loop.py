@@ -199,11 +199,6 @@ class Ticker:
         return time.monotonic() > self.deadline
 
 
-def _record(core: BenchCore, record: Recorder | None, every: int) -> None:
-    if record is not None and core.k % every == 0:
-        record(core.record_row())
-
-
 def handshake(
     core: BenchCore,
     timeout_s: float,
@@ -333,22 +328,37 @@ def _lockstep(
     n = core.steps_per_cycle
     wall0 = time.perf_counter()
     k = 0
-    while k < steps:
-        if stop is not None and stop.is_set():
-            break
-        if k % n == 0:
-            now = core.t
-            if not core.cycle(now, reply_timeout_s, peer, spin_s):
-                raise BcuNoReply(
-                    f"the BCU did not answer CAN cycle {core.cycles - 1} (t = {now:.2f} s) within {reply_timeout_s:g} s"
-                )
-            timing.cycles += 1
-        # the steps up to the next CAN cycle, record row or the end, in one call (the compiled plant's batch)
-        m = min(n - k % n, steps - k, record_every - core.k % record_every if record is not None else n)
-        core.advance(m)
-        k += m
-        timing.steps += m
-        _record(core, record, record_every)
+    # a row due where a CAN cycle starts is taken inside that cycle, once its frames are out and before the
+    # BCU's answer is read: a spawned BCU computes meanwhile (the cycle's write and the row read the same
+    # state; only the answer changes it)
+    row: Callable[[], None] | None = None if record is None else lambda: record(core.record_row())
+    pending: Callable[[], None] | None = None
+    try:
+        while k < steps:
+            if stop is not None and stop.is_set():
+                break
+            if k % n == 0:
+                now = core.t
+                due, pending = pending, None
+                if not core.cycle(now, reply_timeout_s, peer, spin_s, due):
+                    raise BcuNoReply(
+                        f"the BCU did not answer CAN cycle {core.cycles - 1} (t = {now:.2f} s) within "
+                        f"{reply_timeout_s:g} s"
+                    )
+                timing.cycles += 1
+            # the steps up to the next CAN cycle, record row or the end, in one call (the compiled plant's batch)
+            m = min(n - k % n, steps - k, record_every - core.k % record_every if record is not None else n)
+            core.advance(m)
+            k += m
+            timing.steps += m
+            if row is not None and core.k % record_every == 0:
+                if k % n == 0 and k < steps:
+                    pending = row
+                else:
+                    row()
+    finally:
+        if pending is not None:  # stopped before the cycle that was to take it
+            pending()
     timing.wall_s = time.perf_counter() - wall0
 
 

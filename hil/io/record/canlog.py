@@ -37,7 +37,8 @@ assert _OBJ_SIZE == _HEADER_SIZE + blf.CAN_MSG_STRUCT.size == 48
 
 
 class CanLog:
-    """can.Logger(path) for the path's format, written by write(batch) of can.Messages in their order."""
+    """can.Logger(path) for the path's format, written by write(batch) of can.Messages (or write_fields(batch)
+    of their `fields` tuples) in their order."""
 
     def __init__(self, path: str | os.PathLike[str]) -> None:
         self.writer = can.Logger(str(path))
@@ -46,18 +47,23 @@ class CanLog:
         self._default_channel = self._blf.channel if self._blf is not None else 1
 
     def write(self, frames: Sequence[can.Message]) -> None:
+        self.write_fields([fields(m) for m in frames])
+
+    def write_fields(self, frames: Sequence[tuple[Any, ...]]) -> None:
+        """write() of frames as `fields` tuples (what the bench hands over): the ordinary ones are packed
+        from the tuples, without a can.Message made of each (1.2 us a frame, a third of the log's work)."""
         if self._blf is None:
-            for msg in frames:
-                self.writer.on_message_received(msg)
+            for f in frames:
+                self.writer.on_message_received(can.Message(*f))
             return
-        plain: list[can.Message] = []
-        for msg in frames:
-            if msg.is_fd or msg.is_error_frame or msg.is_remote_frame or msg.dlc > 8:
+        plain: list[tuple[Any, ...]] = []
+        for f in frames:
+            if f[8] or f[4] or f[3] or f[6] > 8:  # is_fd, is_error_frame, is_remote_frame, dlc
                 self._pack(plain)
                 plain = []
-                self.writer.on_message_received(msg)
+                self.writer.on_message_received(can.Message(*f))
             else:
-                plain.append(msg)
+                plain.append(f)
         self._pack(plain)
 
     def stop(self) -> None:
@@ -73,16 +79,16 @@ class CanLog:
             self._channels[channel] = c
             return c
 
-    def _pack(self, frames: Sequence[can.Message]) -> None:
-        """BLFWriter.on_message_received of every frame (classic data frames only), in one pass."""
+    def _pack(self, frames: Sequence[tuple[Any, ...]]) -> None:
+        """BLFWriter.on_message_received of every frame (`fields` tuples of classic data frames), in one pass."""
         w = self._blf
         if not frames or w is None:
             return
         if w.start_timestamp is None:
             # as BLFWriter._add_object: the start in the format's milliseconds
-            w.start_timestamp = int(frames[0].timestamp * 1000) / 1000
+            w.start_timestamp = int(frames[0][0] * 1000) / 1000
         start = w.start_timestamp
-        w.stop_timestamp = frames[-1].timestamp
+        w.stop_timestamp = frames[-1][0]
         pack, chan, channels = _OBJECT.pack, self._channel, self._channels
         head = (b"LOBJ", _HEADER_SIZE, 1, _OBJ_SIZE, blf.CAN_MESSAGE, blf.TIME_ONE_NANS, 0, 0)
         ext, direction = blf.CAN_MSG_EXT, blf.DIR
@@ -90,14 +96,15 @@ class CanLog:
             [
                 pack(
                     *head,
-                    max(int((m.timestamp - start) * 1e9), 0),  # as _add_object
-                    channels[m.channel] if m.channel in channels else chan(m.channel),
-                    0 if m.is_rx else direction,
-                    m.dlc,
-                    m.arbitration_id | ext if m.is_extended_id else m.arbitration_id,
-                    bytes(m.data),  # the struct's 8s pads with zeros, as CAN_MSG_STRUCT's
+                    max(int((f[0] - start) * 1e9), 0),  # as _add_object
+                    channels[f[5]] if f[5] in channels else chan(f[5]),
+                    0 if f[9] else direction,
+                    f[6],
+                    f[1] | ext if f[2] else f[1],
+                    bytes(f[7]),  # the struct's 8s pads with zeros, as CAN_MSG_STRUCT's
                 )
-                for m in frames
+                # (timestamp, arbitration_id, is_extended_id, _, _, channel, dlc, data, _, is_rx, ...)
+                for f in frames
             ]
         )
         # into BLFWriter's buffer as _add_object leaves it, and out in its containers (_flush writes the
@@ -147,7 +154,7 @@ def main(argv: Sequence[str] = ()) -> int:
                 except pickle.UnpicklingError:
                     torn = True
                     break
-                log.write([can.Message(*f) for f in batch])
+                log.write_fields(batch)
         finally:
             log.stop()
     except OSError as e:

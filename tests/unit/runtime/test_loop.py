@@ -147,6 +147,37 @@ def test_lockstep_runs_are_deterministic(rig):
     assert [tuple(r) for r in a] == [tuple(r) for r in b]
 
 
+def test_a_row_taken_while_the_bcu_answers_is_the_row_after_the_steps(rig):
+    """The loop takes a row due at a CAN cycle's start inside that cycle, between its frames and the BCU's
+    answer: the rows are those of the plain order (cycle, steps, row), bit for bit, also for a run that
+    stops. Braking from 40 km/h, so the answer changes the valve, the regen and the health columns."""
+    _, _, got = _lockstep_run(rig, "paper", 1000, rolling_kmh=40.0)
+    core, link = rig("lockstep", load_schedule("paper"))
+    core.state = core.plant.initial_state(60.0, speed_mps=40.0 / 3.6, ratio=1.0)
+    loop.handshake(core, 10.0, peer=link.peer)
+    want = []
+    for _ in range(100):  # the plain order, one cycle and its ten steps at a time
+        assert core.cycle(core.t, 2.0, link.peer)
+        core.advance(10)
+        want.append(core.record_row())
+    regen = COLUMNS.index("regen_request_nm")
+    assert max(r[regen] for r in want) > 5.0 and want[0] != want[1]
+    assert got == want
+
+    core, link = rig("lockstep", load_schedule("paper"))
+    core.state = core.plant.initial_state(60.0, speed_mps=40.0 / 3.6, ratio=1.0)
+    loop.handshake(core, 10.0, peer=link.peer)
+    stop, rows = threading.Event(), []
+
+    def record(row):
+        rows.append(row)
+        if len(rows) == 37:
+            stop.set()  # seen at the next cycle's start: the row due there is still taken
+
+    timing = loop.run_lockstep(core, 1000, 2.0, record=record, record_every=10, stop=stop, peer=link.peer)
+    assert timing.steps == 380 and rows == want[:38]
+
+
 def test_lockstep_without_a_bcu_raises_bcu_no_reply(rig):
     core, _ = rig(bcu=False)
     with pytest.raises(loop.BcuNoReply, match="cycle 0"):
