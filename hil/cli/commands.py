@@ -596,6 +596,8 @@ def bcu(args: argparse.Namespace) -> int:
             f"--timeout-cycles {timeout_cycles:g}: must exceed 1 (cycle times without a valid frame "
             "before the BCU goes fail-safe)"
         )
+    if args.wait_for_go and not sys.stdin.readline():  # the bench ended the start: nothing to do
+        return EXIT_OK
     try:
         node = links.bcu_node(settings, codec, cfg, algorithm, timeout_cycles, blending)
     except BusError as e:

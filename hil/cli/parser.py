@@ -150,6 +150,12 @@ def build_parser() -> argparse.ArgumentParser:
         "0 on a single CPU)",
     )
     bcu.add_argument(
+        "--wait-for-go",
+        action="store_true",
+        help="start up, then open the bus only when a line comes on stdin; exit 0 if stdin ends first (a bench "
+        "starts its BCU this way during its check that no other BCU answers on the channel)",
+    )
+    bcu.add_argument(
         "--parent-pid",
         type=int,
         metavar="PID",

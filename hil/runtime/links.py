@@ -49,6 +49,7 @@ class BcuLink:
     pid: int | None = None  # a spawned BCU's first process (a bcu.restart fault starts another)
     peer: Peer | None = None  # an embedded lockstep BCU's cycle, for the loop to run
     fault_hook: Hook | None = None  # injects the bcu faults into a BCU process of its own (spawned only)
+    go: Callable[[], None] = lambda: None  # a spawned BCU, started early, may open the bus now
 
 
 @dataclass(frozen=True)
@@ -156,9 +157,11 @@ def bcu_argv(
     blending: str,
     parent_pid: int | None = None,
     spin_s: float | None = None,
+    wait_for_go: bool = False,
 ) -> list[str]:
     """The command line of `hil-bench bcu` on the bench's bus; with parent_pid (the bench's own pid),
-    the BCU stops when that process is gone (watch_parent); spin_s: its lockstep poll (BcuConfig.spin_s)."""
+    the BCU stops when that process is gone (watch_parent); spin_s: its lockstep poll (BcuConfig.spin_s);
+    wait_for_go: it opens the bus at a line on its stdin (SpawnedBcu.go)."""
     cmd = [
         sys.executable,
         "-m",
@@ -187,6 +190,8 @@ def bcu_argv(
             cmd += ["--spin-s", str(spin_s)]
     if parent_pid is not None:
         cmd += ["--parent-pid", str(parent_pid)]
+    if wait_for_go:
+        cmd.append("--wait-for-go")
     return cmd
 
 
@@ -255,9 +260,9 @@ def refuse_a_bcu_answering(port: CanPort, settings: BusSettings, cycles: int = C
     probe says the master cylinder pressure is not available, so a BCU that takes it goes fail-safe
     (no regen, pass-through) rather than act on a made-up value. The probes carry alive counters of
     their own (the bench's start at 0 with its first cycle), stay out of the CAN log, and leave the
-    port's supervision as it was unless a BCU answered. Our spawned BCU opens the bus after the check,
-    so it never sees them. An external BCU is expected on the channel, and an embedded one's in-process
-    bus is private to the process: neither is checked."""
+    port's supervision as it was unless a BCU answered. Our spawned BCU, started meanwhile, opens the
+    bus after the check (BcuLink.go), so it never sees them. An external BCU is expected on the channel,
+    and an embedded one's in-process bus is private to the process: neither is checked."""
     before = {n: port.arrivals.get(n, 0) for n in (*INPUTS, *MONITORED)}
     tap, port.tap = port.tap, None
     try:
@@ -332,10 +337,14 @@ OUTPUT_LINES = 1000  # a spawned BCU's last lines of output kept
 class SpawnedBcu:
     """`hil-bench bcu` as child processes of the bench, one at a time: started (pinned, its output kept),
     and the bcu faults (hil.faults KINDS["bcu"]) done to it: killed, stopped and continued, started
-    again. halt() stops whichever is current and reaps every one, never waiting for ever."""
+    again. halt() stops whichever is current and reaps every one, never waiting for ever.
 
-    def __init__(self, cmd: list[str], cpu: int | None) -> None:
-        self.cmd, self.cpu = cmd, cpu
+    gated (cmd has --wait-for-go): the first process starts up meanwhile and opens the bus at go(); one
+    started again by a fault is told to go at once."""
+
+    def __init__(self, cmd: list[str], cpu: int | None, gated: bool = False) -> None:
+        self.cmd, self.cpu, self.gated = cmd, cpu, gated
+        self._gone = not gated  # the current process was told to go (or needs no telling)
         # the processes' stdout and stderr, in the order read: the last lines (a BCU that logs for days
         # must not fill the bench's memory)
         self.output: deque[str] = deque(maxlen=OUTPUT_LINES)
@@ -353,8 +362,29 @@ class SpawnedBcu:
     def pids(self) -> list[int]:
         return [p.pid for p in self.procs]
 
+    def go(self) -> None:
+        """A gated BCU opens the bus now: a line on its stdin, which is then closed."""
+        with self._lock:
+            self._release(go=True)
+
+    def _release(self, go: bool) -> None:
+        """Tell a gated current process to go (a line, then end of input) or not (end of input only: it
+        exits); once."""
+        if self._gone:
+            return
+        self._gone = True
+        stdin = self.proc.stdin
+        assert stdin is not None
+        try:
+            if go:
+                stdin.write("go\n")
+            stdin.close()
+        except OSError:  # it is gone already: its exit code and output tell why
+            pass
+
     def _start(self) -> None:
-        proc = subprocess.Popen(self.cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        stdin = subprocess.PIPE if self.gated else None
+        proc = subprocess.Popen(self.cmd, stdin=stdin, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         if self.cpu is not None:
             try:
                 os.sched_setaffinity(proc.pid, {self.cpu})  # one CPU round-trips fastest
@@ -365,6 +395,10 @@ class SpawnedBcu:
         self.procs.append(proc)
         self._readers.append(reader)
         self._stopped = False
+        if self.gated:
+            self._gone = False
+            if len(self.procs) > 1:  # started again by a fault: the channel was checked long since
+                self._release(go=True)
 
     def fault(self, fault: Fault) -> Callable[[], None] | None:
         """The fault's start (a fault hook, hil.runtime.faults.Hook); returns its end, if it has one."""
@@ -407,6 +441,7 @@ class SpawnedBcu:
         every one; returns the current one's exit code."""
         with self._lock:
             proc = self.proc
+            self._release(go=False)  # a gated one never told to go exits at the end of its input
             if proc.poll() is None:
                 if self._stopped:
                     _signal(proc, signal.SIGCONT)  # a stopped process would not act on SIGTERM
@@ -448,10 +483,11 @@ def _spawned(r: LinkRequest) -> BcuLink:
         r.blending,
         os.getpid(),  # it stops when this process is gone (watch_parent)
         r.bench.bcu.spin_s,
+        wait_for_go=True,  # it starts up during the bench's channel check, and opens the bus after it
     )
-    bcu = SpawnedBcu(cmd, r.bench.realtime.cpu)
+    bcu = SpawnedBcu(cmd, r.bench.realtime.cpu, gated=True)
     log.info("spawned BCU, pid %d: %s", bcu.proc.pid, " ".join(cmd))
-    return BcuLink("spawn", bcu.halt, bcu.proc.pid, fault_hook=bcu.fault)
+    return BcuLink("spawn", bcu.halt, bcu.proc.pid, fault_hook=bcu.fault, go=bcu.go)
 
 
 def _external(r: LinkRequest) -> BcuLink:

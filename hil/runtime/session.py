@@ -50,11 +50,14 @@ def bench_port(
     port = links.bench_port(settings, codec, bench.bcu.timeout_cycles, tap)
     link = links.BcuLink("none", lambda: None)
     try:
-        if links.link_kind(bench.bcu.mode, clock) == "spawn":  # ours must be the only BCU on the channel
-            links.refuse_a_bcu_answering(port, settings)
+        # a BCU we spawn starts up (a second or so of imports) while the channel is checked, and opens the bus
+        # after the check: ours must be the only BCU on the channel
         link = links.open_link(
             links.LinkRequest(settings, vehicle, vehicle_ref, algorithm, blending, clock, bench, codec)
         )
+        if link.kind == "spawn":
+            links.refuse_a_bcu_answering(port, settings)
+            link.go()
         yield port, link, settings.describe()
     finally:
         link.stop()

@@ -21,6 +21,7 @@ import yaml
 from hil.bcu.node import COMMAND
 from hil.io.can.bus import BusSettings, open_bus
 from hil.io.can.codec import Codec
+from hil.runtime import links
 from tests.support import netns as ns
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -170,3 +171,54 @@ def test_a_bcu_whose_bench_is_already_gone_stops_at_once(tmp_path):
     assert r.returncode == 0, r.stdout + r.stderr
     assert f"BCU: its bench (pid {gone.pid}) is gone: stopping" in r.stderr
     assert "BCU down: 0 cycles" in r.stderr
+
+
+def test_a_bcu_waiting_for_go_opens_the_bus_only_then(netns, tmp_path):
+    """--wait-for-go (how a bench starts its BCU during its channel check): the BCU starts up but opens no
+    bus before a line comes on its stdin (a socket open before would queue the probes sent meanwhile, and
+    it would answer them after), and answers each sensor frame after it; one whose stdin ends first exits 0
+    without having opened the bus."""
+    _, group = _bench_config(tmp_path)
+    codec = Codec()
+    port = ns.call_inside(
+        netns, lambda: links.bench_port(BusSettings("udp_multicast", group, BITRATE), codec, timeout_cycles=5)
+    )
+    argv = _hil(netns, "bcu", "--interface", "udp_multicast", "--channel", group, "--bitrate", str(BITRATE))
+    argv += ["--lockstep", "--wait-for-go"]
+
+    def echoes(counter: Callable[[int], int], cycles: int) -> list[int]:
+        """Each cycle a sensor frame with that alive counter; the echo of every BCU command that came."""
+        got = []
+        for k in range(cycles):
+            port.send_fields("BENCH_Sensor", {"master_cylinder_bar": 0.0}, counter=counter(k))
+            before = port.arrivals.get(COMMAND, 0)
+            port.receive(0.0, timeout_s=0.1, until=COMMAND)
+            if port.arrivals.get(COMMAND, 0) > before:
+                got.append(
+                    codec.decode(codec.spec(COMMAND).frame_id, bytes(port.last_arrival[COMMAND])).values["EchoCounter"]
+                )
+        return got
+
+    try:
+        bcu = subprocess.Popen(argv, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        try:
+            time.sleep(3.0)  # its start-up (imports, calibration) is well over by now on a busy host
+            assert bcu.poll() is None
+            assert echoes(lambda k: 14, 30) == []  # before the go: 14 on every probe
+            assert bcu.stdin is not None
+            bcu.stdin.write("go\n")
+            bcu.stdin.close()
+            assert _until(lambda: bool(echoes(lambda k: k % 14, 3)))
+            after = echoes(lambda k: k % 14, 20)
+            assert len(after) >= 15 and 14 not in after, after  # each answer is to a frame sent after the go
+        finally:
+            bcu.send_signal(signal.SIGTERM)
+            bcu.wait(30)
+            out = bcu.stdout.read() if bcu.stdout else ""
+        assert bcu.returncode == 0 and "BCU up" in out and "BCU down" in out, out
+
+        never = subprocess.run(argv, input="", capture_output=True, text=True, timeout=120)
+        assert never.returncode == 0 and "BCU up" not in never.stdout + never.stderr, never.stderr
+    finally:
+        port.close()
+    assert _until(lambda: not _netns_pids(netns), 15.0), _netns_pids(netns)
