@@ -1,5 +1,6 @@
-"""The run record, written off the hot path: a bounded queue and a writer thread, the rows' text and the CAN
-log each made by a process of its own; nothing lost on a clean stop, nor of what was handed over on a kill."""
+"""The run record, written off the hot path: the rows' text and the CAN log each made by a process of its own,
+fed in batches (in realtime by a writer thread through a bounded queue, in lockstep by the loop itself, without
+blocking); nothing lost on a clean stop, nor of what was handed over on a kill."""
 
 from __future__ import annotations
 
@@ -8,12 +9,14 @@ import logging
 import os
 import pickle
 import queue
+import select
 import shutil
 import struct
 import subprocess
 import sys
 import threading
 import warnings
+from collections import deque
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -36,9 +39,9 @@ LEDGER_CSV = "ledger.csv"  # the energy ledger, one row per stop (hil/ledger.py)
 LEDGER_STOPS = "ledger_stops"  # the summary's key for those rows: written to LEDGER_CSV, not to summary.json
 CAN_LOG = {"blf": "can.blf", "log": "can.log"}
 BATCH = 64  # items handed to the writer at a time: a list append per item instead of a locked queue put
-# a lockstep run's batches (wait=True): no deadline to keep, so fewer hand-overs, each a wake-up of the
-# writer thread and a turn of the GIL
-BATCH_WAITING = 1024
+# a lockstep run's batches (wait=True), which the loop's own thread packs and writes to the pipes: a batch of
+# rows (94 kB of 46 columns) a pipe (64 kB) takes while its process keeps up
+BATCH_WAITING = 256
 _STOP = object()
 _ROWS, _FRAMES = 0, 1  # what a batch holds
 
@@ -62,9 +65,8 @@ try:
             rest += chunk
             whole = len(rest) - len(rest) % size
             if whole:
-                # a tuple's repr is its floats' reprs, made in one call (a 1-tuple's ends in a comma)
                 rows = rec.iter_unpack(rest[:whole])
-                out.write("".join([repr(r)[1:-1].replace(", ", ",").rstrip(",") + "\n" for r in rows]))
+                out.write("".join([",".join(map(repr, r)) + "\n" for r in rows]))
                 rest = rest[whole:]
 except OSError as e:
     sys.stderr.write(f"{path}: {e.strerror or e}\n")
@@ -86,14 +88,54 @@ class RecordError(HilError, RuntimeError):
     """The record directory cannot be made or written."""
 
 
+class _Pipe:
+    """A record process's stdin, written by the lockstep loop without blocking: what the pipe does not take
+    at once waits here, in order, and goes at the next write (or wait). Raises OSError (a broken pipe: the
+    process has gone, its own error is _end's to report)."""
+
+    def __init__(self, proc: subprocess.Popen[bytes]) -> None:
+        assert proc.stdin is not None
+        self.fd = proc.stdin.fileno()
+        os.set_blocking(self.fd, False)
+        self._waiting: deque[list[Any]] = deque()  # [bytes not yet written, the items they hold]
+        self.items = 0  # items waiting
+
+    def write(self, data: bytes, items: int) -> None:
+        self._waiting.append([memoryview(data), items])
+        self.items += items
+        self.flush()
+
+    def flush(self) -> None:
+        """Write what the pipe takes now."""
+        waiting = self._waiting
+        while waiting:
+            head = waiting[0]
+            try:
+                n = os.write(self.fd, head[0])
+            except BlockingIOError:
+                return
+            if n < len(head[0]):
+                head[0] = head[0][n:]
+            else:
+                waiting.popleft()
+                self.items -= head[1]
+
+    def finish(self) -> None:
+        """Everything waiting written, blocking (the run is over)."""
+        os.set_blocking(self.fd, True)
+        self.flush()
+
+
 class RunRecorder:
     """Writes <out>.partial/ while the run goes, renamed to <out>/ by finish(); a crashed run leaves
     only the .partial directory, never a record that looks complete.
 
-    row() and can() hand items to the writer in batches of BATCH (BATCH_WAITING with `wait`). In realtime
-    (`wait` False) they never block: when its queue is full the batch is dropped and its items counted. A
-    lockstep run (`wait` True) has no clock to keep: it waits for the writer instead, and loses nothing
-    however fast it runs.
+    row() and can() hand items over in batches of BATCH (BATCH_WAITING with `wait`). In realtime (`wait`
+    False) a writer thread takes them through a queue, and they never block: when the queue is full the
+    batch is dropped and its items counted. A lockstep run (`wait` True) has no clock to keep: it packs each
+    batch and writes it to the process's pipe itself (a thread would take the GIL from it for longer than the
+    work: 20 us a cycle against 3), and waits when more than queue_size items wait for a pipe; it loses
+    nothing however fast it runs.
     """
 
     def __init__(
@@ -126,8 +168,13 @@ class RunRecorder:
         self._error: BaseException | None = None
         # lockstep: the two processes use only the CPU time the bench and its BCU leave, until they fall behind
         self._yielding = wait and _yield_cpu(self._text, self._can)
-        self._thread = threading.Thread(target=self._write, name="hil-record", daemon=True)
-        self._thread.start()
+        self._limit = max(queue_size, self._batch)
+        self._pipes = {_ROWS: _Pipe(self._text), _FRAMES: _Pipe(self._can)} if wait else {}
+        self._behind = False  # data waits for a pipe (lockstep)
+        self._thread: threading.Thread | None = None
+        if not wait:
+            self._thread = threading.Thread(target=self._write, name="hil-record", daemon=True)
+            self._thread.start()
 
     @staticmethod
     def _claim(out: Path, unique: bool) -> tuple[Path, Path]:
@@ -164,6 +211,8 @@ class RunRecorder:
         if len(rows) >= self._batch:
             self._rows = []
             self._hand_over((_ROWS, rows))
+        elif self._behind:  # lockstep: what a pipe did not take goes as soon as it does
+            self._catch_up()
 
     def can(self, msg: can.Message) -> None:
         frames = self._frames
@@ -173,35 +222,74 @@ class RunRecorder:
             self._hand_over((_FRAMES, frames))
 
     def _hand_over(self, batch: tuple[int, list[Any]]) -> None:
-        if self._wait:  # the writer drains the queue even after an error (_write), so this cannot hang
-            if self._yielding:
-                try:
-                    self._queue.put(batch, timeout=STARVED_S)
-                    return
-                except queue.Full:  # other work leaves them no CPU time: from now on, their full share
-                    self._take_cpu_back()
-            self._queue.put(batch)
+        if self._wait:
+            self._pipe_out(*batch)
             return
         try:
             self._queue.put_nowait(batch)
         except queue.Full:
             self.dropped += len(batch[1])
 
+    def _pack_batch(self, kind: int, items: list[Any]) -> bytes:
+        """A batch as its process reads it: rows as C doubles, frames as a pickled list of `fields` tuples."""
+        if kind == _FRAMES:
+            fields = canlog.fields
+            return pickle.dumps([fields(m) for m in items], pickle.HIGHEST_PROTOCOL)
+        pack = self._pack
+        return b"".join([pack(*row) for row in items])
+
+    def _pipe_out(self, kind: int, items: list[Any]) -> None:
+        """Lockstep: the batch packed and written to its process's pipe, without blocking while at most
+        _limit items wait for the two pipes; past that, waiting for them (the processes' CPU time back once
+        neither has taken anything for STARVED_S: other work leaves them none)."""
+        if self._error is not None:
+            self.dropped += len(items)
+            return
+        pipes = self._pipes.values()
+        try:
+            self._pipes[kind].write(self._pack_batch(kind, items), len(items))
+            while sum(p.items for p in pipes) > self._limit:
+                ready = select.select([], [p.fd for p in pipes if p.items], [], STARVED_S if self._yielding else None)
+                if not ready[1]:
+                    self._take_cpu_back()
+                for p in pipes:
+                    p.flush()
+        except OSError as e:  # the process has gone (a full disk); finish() reports its own error
+            self._stopped(e)
+            return
+        self._behind = any(p.items for p in self._pipes.values())
+        if kind == _FRAMES:
+            self.frames += len(items)
+        else:
+            self.rows += len(items)
+
+    def _catch_up(self) -> None:
+        try:
+            for pipe in self._pipes.values():
+                pipe.flush()
+        except OSError as e:
+            self._stopped(e)
+        self._behind = self._error is None and any(p.items for p in self._pipes.values())
+
+    def _stopped(self, e: OSError) -> None:
+        self._error = e
+        self._behind = False
+        log.error("record writer stopped: %s", e)
+
     # -- the writer thread -----------------------------------------------------------------------------
 
     def _write(self) -> None:
-        get, pack, fields = self._queue.get, self._pack, canlog.fields
+        get, stdin = self._queue.get, {_ROWS: self._text.stdin, _FRAMES: self._can.stdin}
         try:
             while True:
                 batch = get()
                 if batch is _STOP:
                     return
                 kind, items = batch
+                stdin[kind].write(self._pack_batch(kind, items))  # type: ignore[union-attr]
                 if kind == _FRAMES:
-                    pickle.dump([fields(m) for m in items], self._can.stdin, pickle.HIGHEST_PROTOCOL)  # type: ignore[arg-type]
                     self.frames += len(items)
                 else:
-                    self._text.stdin.write(b"".join([pack(*row) for row in items]))  # type: ignore[union-attr]
                     self.rows += len(items)
         except BaseException as e:  # the loop must not die of a full disk; finish() reports it
             self._error = e
@@ -213,14 +301,24 @@ class RunRecorder:
         """Hand over what is pending (blocking: the run is over), stop the writer, close the files; a
         failure to write what the files still buffer (a full disk) is the record's error, once."""
         self._closed = True
-        for batch in ((_ROWS, self._rows), (_FRAMES, self._frames)):
-            if batch[1]:
-                self._queue.put(batch)
-        self._rows, self._frames = [], []
-        self._queue.put(_STOP)
-        self._thread.join()
         if self._yielding:  # what they have left to write is now all that runs
             self._take_cpu_back()
+        for batch in ((_ROWS, self._rows), (_FRAMES, self._frames)):
+            if batch[1]:
+                if self._wait:
+                    self._pipe_out(*batch)
+                else:
+                    self._queue.put(batch)
+        self._rows, self._frames = [], []
+        if self._thread is not None:
+            self._queue.put(_STOP)
+            self._thread.join()
+        for pipe in self._pipes.values():
+            if self._error is None:
+                try:
+                    pipe.finish()
+                except OSError as e:
+                    self._error = e
         text, frames = _end(self._text, "row-text"), _end(self._can, "CAN-log")
         self._error = text or frames or self._error
 

@@ -15,7 +15,7 @@ import can
 import pytest
 import yaml
 
-from hil.io.record.writer import RecordError, RunRecorder, read_signals
+from hil.io.record.writer import BATCH_WAITING, RecordError, RunRecorder, read_signals
 
 PIPE_ROWS = 3 * 65536 // 8  # 1-column rows (8 bytes packed) well beyond a pipe's 64 KiB
 
@@ -91,27 +91,29 @@ def test_rows_are_written_as_their_floats_exact_repr(tmp_path):
 
 
 def test_a_killed_bench_leaves_the_rows_it_handed_over(tmp_path):
-    """SIGKILL ends the bench and its writer thread at once; the row-text process, left with the pipe's
-    end, writes out every row it was handed before it goes."""
+    """SIGKILL ends the bench at once; the row-text process, left with the pipe's end, writes out every
+    row it was handed before it goes: each whole batch, which a lockstep loop writes to the pipe itself
+    (3000 rows of 16 bytes: all of them fit in it)."""
     bench = textwrap.dedent(f"""
         import os, signal, time
         from hil.io.record.writer import RunRecorder
         rec = RunRecorder({str(tmp_path / "run")!r}, ("t_s", "v"), "log", wait=True)
-        for k in range(5000):
+        for k in range(3000):
             rec.row((k * 0.01, k / 3.0))
-        time.sleep(0.5)  # the writer thread has piped the four whole batches of 1024 by now
+        time.sleep(0.5)
         os.kill(os.getpid(), signal.SIGKILL)
     """)
     proc = subprocess.run([sys.executable, "-c", bench], capture_output=True, text=True, timeout=60)
     assert proc.returncode == -signal.SIGKILL, proc.stderr
     partial = tmp_path / "run.partial" / "signals.csv"
+    whole = 3000 // BATCH_WAITING * BATCH_WAITING
     for _ in range(100):  # the row-text process finishes on its own, after its parent
         lines = partial.read_text().splitlines()
-        if len(lines) == 1 + 4096:
+        if len(lines) == 1 + whole:
             break
         time.sleep(0.05)
-    assert len(lines) == 1 + 4096
-    assert lines[-1] == f"{4095 * 0.01!r},{4095 / 3.0!r}"
+    assert len(lines) == 1 + whole
+    assert lines[-1] == f"{(whole - 1) * 0.01!r},{(whole - 1) / 3.0!r}"
 
 
 def test_abandon_leaves_nothing_of_an_empty_record_and_a_used_directory_is_refused(tmp_path):
@@ -159,15 +161,16 @@ def test_unique_names_take_the_next_free_suffix(tmp_path):
 @pytest.mark.parametrize("fmt", ["blf", "log"])
 def test_a_killed_bench_leaves_a_whole_can_log_of_the_frames_it_handed_over(tmp_path, fmt):
     """The CAN log is written by a process of its own too: after a SIGKILL of the bench it closes the log
-    (BLF's last container and its header with the object count), and every frame handed over is in it."""
+    (BLF's last container and its header with the object count), and every frame handed over is in it
+    (1500 frames: all of them fit in the pipe)."""
     bench = textwrap.dedent(f"""
         import os, signal, time
         import can
         from hil.io.record.writer import RunRecorder
         rec = RunRecorder({str(tmp_path / "run")!r}, ("t_s",), {fmt!r}, wait=True)
-        for k in range(5000):
+        for k in range(1500):
             rec.can(can.Message(timestamp=k * 0.01, arbitration_id=0xB0, is_extended_id=False, data=bytes([k % 256])))
-        time.sleep(0.5)  # the writer thread has handed over the four whole batches of 1024 by now
+        time.sleep(0.5)
         os.kill(os.getpid(), signal.SIGKILL)
     """)
     proc = subprocess.run([sys.executable, "-c", bench], capture_output=True, text=True, timeout=60)
@@ -179,11 +182,13 @@ def test_a_killed_bench_leaves_a_whole_can_log_of_the_frames_it_handed_over(tmp_
             frames = list(can.LogReader(str(log)))
         except Exception:  # noqa: BLE001 -- not closed yet: a BLF without its header
             frames = []
-        if len(frames) == 4096:
+        if len(frames) == 1500 // BATCH_WAITING * BATCH_WAITING:
             break
         time.sleep(0.05)
-    assert len(frames) == 4096
-    assert frames[-1].data[0] == 4095 % 256 and frames[-1].timestamp == pytest.approx(40.95, abs=1e-6)
+    whole = 1500 // BATCH_WAITING * BATCH_WAITING
+    assert len(frames) == whole
+    last = whole - 1
+    assert frames[-1].data[0] == last % 256 and frames[-1].timestamp == pytest.approx(last * 0.01, abs=1e-6)
 
 
 @pytest.fixture
@@ -259,3 +264,25 @@ def test_a_lockstep_records_processes_left_no_cpu_get_their_share_and_lose_nothi
     assert seen == [[os.SCHED_OTHER, os.SCHED_OTHER]]
     t = read_signals(tmp_path / "run" / "signals.csv")["t_s"]
     assert rec.dropped == 0 and list(t) == [float(k) for k in range(PIPE_ROWS)]
+
+
+def test_lockstep_rows_that_waited_for_a_full_pipe_go_on_while_the_loop_runs(tmp_path):
+    """A lockstep loop writes its batches to the pipe itself: what the pipe could not take (its process was
+    stopped) goes as soon as it can, at the loop's next rows, not only with the next batch or at the end."""
+    rec = RunRecorder(tmp_path / "run", ("t_s",), "log", wait=True)
+    os.kill(rec._text.pid, signal.SIGSTOP)
+    handed = PIPE_ROWS // BATCH_WAITING * BATCH_WAITING  # 8-byte rows: three pipes' worth
+    for k in range(handed):
+        rec.row((float(k),))
+    os.kill(rec._text.pid, signal.SIGCONT)
+    csv = tmp_path / "run.partial" / "signals.csv"
+    end = time.monotonic() + 30.0
+    k = handed
+    while len(csv.read_text().splitlines()) < 1 + handed and time.monotonic() < end:
+        rec.row((float(k),))  # fewer than a batch: no new hand-over
+        k += 1
+        time.sleep(0.01)
+    assert k - handed < BATCH_WAITING
+    assert len(csv.read_text().splitlines()) >= 1 + handed
+    rec.finish({}, {}, {})
+    assert read_signals(tmp_path / "run" / "signals.csv")["t_s"] == [float(j) for j in range(k)]
