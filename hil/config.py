@@ -191,7 +191,7 @@ class RecordConfig:
     )
     can_log: str = param("CAN log format: blf (Vector BLF) or log (candump)")
     queue_size: int = param(
-        "records buffered between the loop and the writer thread",
+        "records buffered between the loop and the record's processes (beyond it realtime drops, lockstep waits)",
         ge=100,
         within=(100, 10_000_000),
         unit="",

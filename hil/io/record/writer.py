@@ -39,8 +39,8 @@ LEDGER_CSV = "ledger.csv"  # the energy ledger, one row per stop (hil/ledger.py)
 LEDGER_STOPS = "ledger_stops"  # the summary's key for those rows: written to LEDGER_CSV, not to summary.json
 CAN_LOG = {"blf": "can.blf", "log": "can.log"}
 BATCH = 64  # items handed to the writer at a time: a list append per item instead of a locked queue put
-# a lockstep run's batches (wait=True), which the loop's own thread packs and writes to the pipes: a batch of
-# rows (94 kB of 46 columns) a pipe (64 kB) takes while its process keeps up
+# a lockstep run's batches (wait=True), which the loop's own thread packs and writes to the pipes: 94 kB of
+# 46-column rows, in a write or two to a pipe (64 kB) whose process keeps up
 BATCH_WAITING = 256
 _STOP = object()
 _ROWS, _FRAMES = 0, 1  # what a batch holds
@@ -134,8 +134,8 @@ class RunRecorder:
     False) a writer thread takes them through a queue, and they never block: when the queue is full the
     batch is dropped and its items counted. A lockstep run (`wait` True) has no clock to keep: it packs each
     batch and writes it to the process's pipe itself (a thread would take the GIL from it for longer than the
-    work: 20 us a cycle against 3), and waits when more than queue_size items wait for a pipe; it loses
-    nothing however fast it runs.
+    work: 20 us a cycle against 3), and waits while more than queue_size items wait for the pipes; it
+    loses nothing however fast it runs.
     """
 
     def __init__(
@@ -396,8 +396,9 @@ class RunRecorder:
 # with the processes at normal priority, 41.3-42.9x at SCHED_IDLE, which a waking process always preempts,
 # and 44.9-50.5x with the lockstep poll as well (BcuConfig.spin_s, which gains nothing beside them at normal
 # priority). Only where the bench may take that back (root, CAP_SYS_NICE or RLIMIT_NICE: leaving SCHED_IDLE is
-# privileged). The loop waits for them when its queue is full, which gives them the CPUs; if that wait lasts
-# STARVED_S (other work takes the CPUs), and for the last of their work, they get their full share.
+# privileged). The loop waits for them while more than queue_size items wait for their pipes, which gives them
+# the CPUs; if that wait lasts STARVED_S (other work takes the CPUs), and for the last of their work, they get
+# their full share.
 CAP_SYS_NICE = 23
 STARVED_S = 1.0
 
