@@ -156,8 +156,13 @@ def run(
     preload(bench.plant, bool(scenario and scenario.faults))
     vehicle_path, algorithm, soc, steps = p.vehicle_path, p.algorithm, p.soc_pct, p.steps
     codec = Codec()
+    lockstep = bench.clock == "lockstep"
+    # a lockstep bench whose BCU is another process makes the rows' text while it waits for the BCU's answer
+    # (loop.run_lockstep takes a row then), where it would poll otherwise; embedded, the BCU's cycle is the
+    # bench's own time, and the record's process makes the text on another CPU
+    waits = lockstep and bench.bcu.mode != "embedded" and loop.lockstep_spin(bench.bcu.spin_s) > 0
     recorder = RunRecorder(
-        out_dir, COLUMNS, bench.record.can_log, bench.record.queue_size, unique_out, wait=bench.clock == "lockstep"
+        out_dir, COLUMNS, bench.record.can_log, bench.record.queue_size, unique_out, wait=lockstep, text_rows=waits
     )
     config: dict[str, Any] = {
         "bench": dataclasses.asdict(bench),

@@ -47,32 +47,37 @@ _ROWS, _FRAMES = 0, 1  # what a batch holds
 
 # The rows' text, made in a process of its own: a float's shortest repr (what round-trips it exactly, so
 # two identical runs give identical files) costs about 0.5 us, 25 us a 46-column row, and in a thread it
-# held the GIL for a fifth of the loop's time. The writer thread packs each row as C doubles (exact) into
-# this process's stdin; it appends the rows to signals.csv as they come and finishes at end of input,
-# also when the bench is killed. It ignores SIGINT and SIGTERM, which reach the whole process group: the
-# bench ends it by closing the pipe, once everything is written. -I -S: it imports nothing of ours or of
-# site-packages, so it starts in a few ms.
+# held the GIL for a fifth of the loop's time. The bench packs each row as C doubles (exact) into this
+# process's stdin (n columns), or, with n = 0, sends the rows' text made already (RunRecorder's text_rows);
+# it appends the rows to signals.csv as they come and finishes at end of input, also when the bench is
+# killed. It ignores SIGINT and SIGTERM, which reach the whole process group: the bench ends it by closing
+# the pipe, once everything is written. -I -S: it imports nothing of ours or of site-packages, so it starts
+# in a few ms.
 _ROW_TEXT = r"""
 import signal, struct, sys
 signal.signal(signal.SIGINT, signal.SIG_IGN)
 signal.signal(signal.SIGTERM, signal.SIG_IGN)
 path, n = sys.argv[1], int(sys.argv[2])
-rec = struct.Struct(f"{n}d")
-size, read, rest = rec.size, sys.stdin.buffer.read1, b""
+rec = struct.Struct(f"{n}d") if n else None
+read, rest = sys.stdin.buffer.read1, b""
 try:
-    with open(path, "a", encoding="utf-8", newline="") as out:
+    with open(path, "ab") as out:
         while chunk := read(1 << 20):
             rest += chunk
-            whole = len(rest) - len(rest) % size
-            if whole:
+            if rec is None:  # the rows' text: whole lines
+                whole = rest.rfind(b"\n") + 1
+                out.write(rest[:whole])
+            else:
+                whole = len(rest) - len(rest) % rec.size
                 rows = rec.iter_unpack(rest[:whole])
-                out.write("".join([",".join(map(repr, r)) + "\n" for r in rows]))
-                rest = rest[whole:]
+                out.write("".join([",".join(map(repr, r)) + "\n" for r in rows]).encode())
+            rest = rest[whole:]
 except OSError as e:
     sys.stderr.write(f"{path}: {e.strerror or e}\n")
     sys.exit(1)
 if rest:
-    sys.stderr.write(f"{path}: the last row came torn ({len(rest)} of {size} bytes)\n")
+    whole = f"of {rec.size} bytes" if rec else "bytes without its line's end"
+    sys.stderr.write(f"{path}: the last row came torn ({len(rest)} {whole})\n")
     sys.exit(1)
 """
 # The CAN log's process (hil/io/record/canlog.py main()), with this checkout's hil first on its path
@@ -146,9 +151,14 @@ class RunRecorder:
         queue_size: int = 100_000,
         unique: bool = False,
         wait: bool = False,
+        text_rows: bool = False,
     ) -> None:
         """unique: a name already taken gets -2, -3, ... (default names, which two runs started in the
-        same second share); otherwise it is an error."""
+        same second share); otherwise it is an error. text_rows (with `wait`): row() makes the row's text
+        itself (22 us), for a lockstep bench that records its rows while its BCU, in a process of its own,
+        computes its answer (time it would spend polling); the row-text process then only writes it."""
+        if text_rows and not wait:
+            raise ValueError("text_rows: for a lockstep record (wait=True) only")
         self.out, self.partial = self._claim(Path(out_dir), unique)
         self.columns = tuple(columns)
         self.dropped = 0
@@ -162,7 +172,9 @@ class RunRecorder:
         self._closed = False
         (self.partial / SIGNALS_CSV).write_text(",".join(self.columns) + "\n", encoding="utf-8")
         self._pack = struct.Struct(f"{len(self.columns)}d").pack
-        self._text = _start("-S", "-c", _ROW_TEXT, str(self.partial / SIGNALS_CSV), str(len(self.columns)))
+        self._text_rows = text_rows
+        n = 0 if text_rows else len(self.columns)
+        self._text = _start("-S", "-c", _ROW_TEXT, str(self.partial / SIGNALS_CSV), str(n))
         self._can_name = CAN_LOG[can_log]
         self._can = _start("-c", _CAN_LOG, _HIL_ROOT, str(self.partial / self._can_name))
         self._error: BaseException | None = None
@@ -207,7 +219,7 @@ class RunRecorder:
 
     def row(self, values: tuple[float, ...]) -> None:
         rows = self._rows
-        rows.append(values)
+        rows.append(",".join(map(repr, values)) + "\n" if self._text_rows else values)  # type: ignore[arg-type]
         if len(rows) >= self._batch:
             self._rows = []
             self._hand_over((_ROWS, rows))
@@ -235,6 +247,8 @@ class RunRecorder:
         if kind == _FRAMES:
             fields = canlog.fields
             return pickle.dumps([fields(m) for m in items], pickle.HIGHEST_PROTOCOL)
+        if self._text_rows:
+            return "".join(items).encode()
         pack = self._pack
         return b"".join([pack(*row) for row in items])
 

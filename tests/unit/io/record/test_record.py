@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import struct
 import subprocess
 import sys
 import textwrap
@@ -77,11 +78,14 @@ def test_a_lockstep_recorder_waits_for_its_writer_and_loses_nothing(tmp_path):
     assert rec.dropped == 0 and list(t) == [float(k) for k in range(PIPE_ROWS)]
 
 
-def test_rows_are_written_as_their_floats_exact_repr(tmp_path):
-    """The rows' text comes from another process, through the floats' bytes: every value is written as
-    Python's repr of it, whatever it is."""
+@pytest.mark.parametrize(
+    "kind", [{}, {"wait": True}, {"wait": True, "text_rows": True}], ids=["realtime", "lockstep", "text-rows"]
+)
+def test_rows_are_written_as_their_floats_exact_repr(tmp_path, kind):
+    """The rows' text comes from another process, through the floats' bytes, or made by row() itself
+    (text_rows): every value is written as Python's repr of it, whatever it is."""
     values = (0.1, -0.0, 1e-300, 5e-324, 1e16, 123456789.125, float("inf"), float("-inf"), float("nan"), 2.0 / 3.0)
-    rec = RunRecorder(tmp_path / "run", [f"c{k}" for k in range(len(values))], "log")
+    rec = RunRecorder(tmp_path / "run", [f"c{k}" for k in range(len(values))], "log", **kind)
     rec.row(values)
     rec.row(tuple(-v for v in values))
     out = rec.flush()
@@ -90,15 +94,16 @@ def test_rows_are_written_as_their_floats_exact_repr(tmp_path):
     rec.finish({}, {}, {})
 
 
-def test_a_killed_bench_leaves_the_rows_it_handed_over(tmp_path):
+@pytest.mark.parametrize("text_rows", [False, True])
+def test_a_killed_bench_leaves_the_rows_it_handed_over(tmp_path, text_rows):
     """SIGKILL ends the bench at once; the row-text process, left with the pipe's end, writes out every
     row it was handed before it goes: each whole batch, which a lockstep loop writes to the pipe itself
-    (3000 rows of 16 bytes: all of them fit in it)."""
+    (1500 rows, of 16 bytes as C doubles or about 24 as text: all of them fit in it)."""
     bench = textwrap.dedent(f"""
         import os, signal, time
         from hil.io.record.writer import RunRecorder
-        rec = RunRecorder({str(tmp_path / "run")!r}, ("t_s", "v"), "log", wait=True)
-        for k in range(3000):
+        rec = RunRecorder({str(tmp_path / "run")!r}, ("t_s", "v"), "log", wait=True, text_rows={text_rows})
+        for k in range(1500):
             rec.row((k * 0.01, k / 3.0))
         time.sleep(0.5)
         os.kill(os.getpid(), signal.SIGKILL)
@@ -106,7 +111,7 @@ def test_a_killed_bench_leaves_the_rows_it_handed_over(tmp_path):
     proc = subprocess.run([sys.executable, "-c", bench], capture_output=True, text=True, timeout=60)
     assert proc.returncode == -signal.SIGKILL, proc.stderr
     partial = tmp_path / "run.partial" / "signals.csv"
-    whole = 3000 // BATCH_WAITING * BATCH_WAITING
+    whole = 1500 // BATCH_WAITING * BATCH_WAITING
     for _ in range(100):  # the row-text process finishes on its own, after its parent
         lines = partial.read_text().splitlines()
         if len(lines) == 1 + whole:
@@ -286,3 +291,26 @@ def test_lockstep_rows_that_waited_for_a_full_pipe_go_on_while_the_loop_runs(tmp
     assert len(csv.read_text().splitlines()) >= 1 + handed
     rec.finish({}, {}, {})
     assert read_signals(tmp_path / "run" / "signals.csv")["t_s"] == [float(j) for j in range(k)]
+
+
+def test_text_rows_are_for_a_lockstep_record_only(tmp_path):
+    with pytest.raises(ValueError, match="text_rows"):
+        RunRecorder(tmp_path / "run", ("t_s",), text_rows=True)
+    assert not (tmp_path / "run.partial").exists()
+
+
+def test_a_row_cut_short_is_reported_and_the_whole_ones_kept(tmp_path):
+    """A pipe left as a bench killed in mid-write leaves it (text rows, and C doubles): the row-text process
+    writes the whole rows, and the torn one is the record's error, named."""
+    rec = RunRecorder(tmp_path / "text", ("t_s", "v"), "log", wait=True, text_rows=True)
+    doubles = RunRecorder(tmp_path / "doubles", ("t_s", "v"), "log", wait=True)
+    for r, torn in (
+        (rec, b"1.0,2.0\n3.0,4"),
+        (doubles, struct.pack("2d", 1.0, 2.0) + struct.pack("2d", 3.0, 4.0)[:11]),
+    ):
+        assert r._text.stdin is not None
+        os.write(r._text.stdin.fileno(), torn)  # as a bench killed in mid-write leaves the pipe
+        with pytest.raises(RecordError, match="the last row came torn"):
+            r.flush()
+        assert (r.partial / "signals.csv").read_text() == "t_s,v\n1.0,2.0\n"
+        r.abandon()
