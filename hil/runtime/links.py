@@ -339,12 +339,12 @@ class SpawnedBcu:
     and the bcu faults (hil.faults KINDS["bcu"]) done to it: killed, stopped and continued, started
     again. halt() stops whichever is current and reaps every one, never waiting for ever.
 
-    gated (cmd has --wait-for-go): the first process starts up meanwhile and opens the bus at go(); one
+    gated (cmd has --wait-for-go): the first process starts up, and opens the bus at go(); one
     started again by a fault is told to go at once."""
 
     def __init__(self, cmd: list[str], cpu: int | None, gated: bool = False) -> None:
         self.cmd, self.cpu, self.gated = cmd, cpu, gated
-        self._gone = not gated  # the current process was told to go (or needs no telling)
+        self._told = not gated  # the current process was told whether to go (or needs no telling)
         # the processes' stdout and stderr, in the order read: the last lines (a BCU that logs for days
         # must not fill the bench's memory)
         self.output: deque[str] = deque(maxlen=OUTPUT_LINES)
@@ -370,9 +370,9 @@ class SpawnedBcu:
     def _release(self, go: bool) -> None:
         """Tell a gated current process to go (a line, then end of input) or not (end of input only: it
         exits); once."""
-        if self._gone:
+        if self._told:
             return
-        self._gone = True
+        self._told = True
         stdin = self.proc.stdin
         assert stdin is not None
         try:
@@ -396,7 +396,7 @@ class SpawnedBcu:
         self._readers.append(reader)
         self._stopped = False
         if self.gated:
-            self._gone = False
+            self._told = False
             if len(self.procs) > 1:  # started again by a fault: the channel was checked long since
                 self._release(go=True)
 
