@@ -113,6 +113,53 @@ class Packer:
         return b"".join((_HEAD, _DOUBLE(msg.timestamp), parts[0], data, parts[1]))
 
 
+_DATA_KEY = b"\xa4data\xc4"  # the data's key and its bin 8 type; its length byte follows
+_new_message = can.Message.__new__
+
+
+class Unpacker:
+    """python-can's unpack_message(datagram, replace={"timestamp": t}, check=True), the same frame, in 1.4 us
+    against 3.5 us: a datagram laid out as pack_message lays it out (Packer) whose shape, the bytes between its
+    timestamp and its data and after the data, came before gets that earlier frame's fields with its own
+    data; anything else, and each shape's first datagram, goes through unpack_message."""
+
+    def __init__(self) -> None:
+        self._shapes: dict[bytes, can.Message | None] = {}  # None: unpack_message unpacks it
+
+    def unpack(self, datagram: bytes, timestamp: float) -> can.Message:
+        end = len(datagram) - _FLAGS
+        at = datagram.rfind(_DATA_KEY, 0, end) + len(_DATA_KEY)
+        if at < len(_DATA_KEY) or at + 1 + datagram[at] != end or not datagram.startswith(_HEAD):
+            return unpack_message(datagram, replace={"timestamp": timestamp}, check=True)
+        shape = datagram[len(_HEAD) + 8 : at + 1] + datagram[end:]
+        try:
+            proto = self._shapes[shape]
+        except KeyError:  # the shape's first datagram: python-can's frame, and its fields for the rest
+            msg = unpack_message(datagram, replace={"timestamp": timestamp}, check=True)
+            # only where this reading of the datagram is the frame python-can reads (data that holds the
+            # data key's bytes could mislead it)
+            same = type(msg.data) is bytearray and msg.data == datagram[at + 1 : end]
+            if len(self._shapes) < SHAPES:
+                self._shapes[shape] = msg if same else None
+            return msg
+        if proto is None:
+            return unpack_message(datagram, replace={"timestamp": timestamp}, check=True)
+        msg = _new_message(can.Message)  # every attribute set here (its __init__ would check them again)
+        msg.timestamp = timestamp
+        msg.arbitration_id = proto.arbitration_id
+        msg.is_extended_id = proto.is_extended_id
+        msg.is_remote_frame = proto.is_remote_frame
+        msg.is_error_frame = proto.is_error_frame
+        msg.channel = proto.channel
+        msg.dlc = proto.dlc
+        msg.data = bytearray(datagram[at + 1 : end])
+        msg.is_fd = proto.is_fd
+        msg.is_rx = True
+        msg.bitrate_switch = proto.bitrate_switch
+        msg.error_state_indicator = proto.error_state_indicator
+        return msg
+
+
 class EchoFreeUdpMulticastBus(UdpMulticastBus):
     """UdpMulticastBus whose recv() never returns a frame this bus sent."""
 
@@ -142,6 +189,7 @@ class EchoFreeUdpMulticastBus(UdpMulticastBus):
         self._ancillary = group.received_ancillary_buffer_size
         self._tx_timeout: float | None = None
         self._pack = Packer().pack
+        self._unpack = Unpacker().unpack
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         if msg.is_fd and self._can_protocol is not can.CanProtocol.CAN_FD:
@@ -186,7 +234,7 @@ class EchoFreeUdpMulticastBus(UdpMulticastBus):
                 raise can.CanOperationError("received control message type that was not requested")
             seconds, nanoseconds = _TIMESPEC.unpack(ancillary[0][2])
             try:
-                msg = unpack_message(data, replace={"timestamp": seconds + nanoseconds * 1.0e-9}, check=True)
+                msg = self._unpack(data, seconds + nanoseconds * 1.0e-9)
             except Exception as e:  # noqa: BLE001 -- python-can's own wrapping of a bad datagram
                 raise can.CanOperationError("could not unpack received message") from e
             if msg.is_fd and self._can_protocol is not can.CanProtocol.CAN_FD:

@@ -8,12 +8,12 @@ import time
 
 import can
 import pytest
-from can.interfaces.udp_multicast.utils import pack_message
+from can.interfaces.udp_multicast.utils import pack_message, unpack_message
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hil.io.can.bus import BusSettings, open_bus
-from hil.io.can.udp import EchoFreeUdpMulticastBus, Packer
+from hil.io.can.udp import EchoFreeUdpMulticastBus, Packer, Unpacker
 from tests.support import netns as ns
 
 GROUP = "239.74.163.7"
@@ -192,3 +192,28 @@ def test_the_packer_makes_python_cans_datagrams_to_the_byte(frames):
     for msg in frames + frames:  # each shape's first frame, and the same again from the shape's parts
         assert packer.pack(msg) == pack_message(msg)
     assert None not in packer._shapes.values()  # every shape packed by its parts, none left to pack_message
+
+
+def _fields(msg: can.Message) -> tuple[object, ...]:
+    return tuple(getattr(msg, name) for name in can.Message.__slots__ if name != "__weakref__") + (type(msg.data),)
+
+
+@given(st.lists(messages(), min_size=1, max_size=20), st.floats(0.0, 2e9))
+@settings(max_examples=300, deadline=None)
+def test_the_unpacker_reads_python_cans_datagrams_as_python_can_does(frames, t):
+    """Each datagram pack_message makes reads as unpack_message(check=True) reads it, every attribute (or
+    fails as it fails), the shape's first and the same again, also with data that holds the data key's own
+    bytes."""
+    unpacker = Unpacker()
+    tricky = can.Message(arbitration_id=1, data=b"\xa4data\xc4\x01")  # the data key and a length in the data
+    plain = can.Message(arbitration_id=0xB0, data=b"\x01\x02")
+    for msg in [*frames, *frames, tricky, tricky, plain, plain]:
+        datagram = pack_message(msg)
+        try:
+            want = unpack_message(datagram, replace={"timestamp": t}, check=True)
+        except ValueError as e:
+            with pytest.raises(ValueError, match=str(e)):
+                unpacker.unpack(datagram, t)
+            continue
+        assert _fields(unpacker.unpack(datagram, t)) == _fields(want)
+    assert any(proto is not None for proto in unpacker._shapes.values())  # plain's second frame: the fast path
